@@ -62,7 +62,7 @@ $(SETUP_STAMP): $(VENV_STAMP) $(BUILD_INPUTS)
 
 sim: $(SETUP_STAMP)
 	@echo "==> sim: $(CONTROLLER) on $(TRAJECTORY), $(DURATION) s, preset $(PRESET) -> $(OUT)"
-	$(WITH_ENV) python -m elhs_core.cli sim $(SIM_ARGS)
+	$(WITH_ENV) python -m elhs_lab.cli sim $(SIM_ARGS)
 
 run: $(SETUP_STAMP)
 	@echo "==> run: node suite (plant_sim, edo, controller, recorder) -> $(RUNS)/"
@@ -73,8 +73,8 @@ lint: $(VENV_STAMP)
 	$(WITH_ENV) ruff check .
 	@echo "==> lint: ruff format --check"
 	$(WITH_ENV) ruff format --check .
-	@echo "==> lint: mypy (strict) src/elhs_core/elhs_core"
-	$(WITH_ENV) mypy src/elhs_core/elhs_core
+	@echo "==> lint: mypy (strict) the ROS-free packages elhs_core, elhs_lab"
+	$(WITH_ENV) mypy src/elhs_core/elhs_core src/elhs_lab/elhs_lab
 	@echo "==> lint: mypy the ROS packages (strict but for rclpy's untyped calls)"
 	$(WITH_ENV) mypy src/elhs_ros/elhs_ros src/elhs_bringup/elhs_bringup \
 		src/elhs_controller/elhs_controller src/elhs_plant_sim/elhs_plant_sim
@@ -87,17 +87,17 @@ test: $(SETUP_STAMP)
 bench: $(SETUP_STAMP)
 	@echo "==> bench -> results/bench.json"
 	@mkdir -p results
-	$(WITH_ENV) python -m elhs_core.bench --out results/bench.json
+	$(WITH_ENV) python -m elhs_lab.bench --out results/bench.json
 	@echo "==> bench: node suite in real time -> results/bench.json"
 	$(WITH_ENV) python -m elhs_bringup.bench --out results/bench.json
 
 tune: $(SETUP_STAMP)
 	@echo "==> tune: every compared controller, same method and budget -> config/tuned_gains.yaml"
-	$(WITH_ENV) python -m elhs_core.cli tune --budget $(or $(BUDGET),80)
+	$(WITH_ENV) python -m elhs_lab.cli tune --budget $(or $(BUDGET),80)
 
 compare: $(SETUP_STAMP)
 	@echo "==> compare: 6 controllers x 4 experiments x 2 gain sets -> results/, docs/results.md"
-	$(WITH_ENV) python -m elhs_core.cli compare
+	$(WITH_ENV) python -m elhs_lab.cli compare
 
 lock:
 	scripts/update_lock.sh

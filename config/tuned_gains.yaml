@@ -1,5 +1,5 @@
 # Tuned gains of the compared controllers, written by `make tune`
-# (elhs_core/tuning.py: Nelder-Mead in log space from the published gains,
+# (elhs_lab/tuning.py: Nelder-Mead in log space from the published gains,
 # the same budget for every controller, tuning noise seed 2).
 budget: 80
 gains:

@@ -10,6 +10,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>elhs_msgs</exec_depend>
   <exec_depend>elhs_core</exec_depend>
+  <exec_depend>elhs_lab</exec_depend>
   <exec_depend>elhs_ros</exec_depend>
   <exec_depend>elhs_plant_sim</exec_depend>
   <exec_depend>elhs_controller</exec_depend>

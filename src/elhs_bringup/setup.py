@@ -23,8 +23,8 @@ setup(
         "console_scripts": [
             "recorder = elhs_bringup.recorder:main",
             "run = elhs_bringup.run:main",
-            "recover_bag = elhs_bringup.bag:recover_main",
-            "summarize = elhs_bringup.summary:main",
+            "recover_bag = elhs_lab.bag:recover_main",
+            "summarize = elhs_lab.summary:main",
         ],
     },
 )

@@ -6,9 +6,9 @@ import math
 
 import pytest
 
-from elhs_core.compare import render_results, run_one
-from elhs_core.experiments import COMPARED, EXPERIMENTS, experiment_params, load_tuned_gains
-from elhs_core.tuning import TUNABLE, evaluate, start_values, tune
+from elhs_lab.compare import render_results, run_one
+from elhs_lab.experiments import COMPARED, EXPERIMENTS, experiment_params, load_tuned_gains
+from elhs_lab.tuning import TUNABLE, evaluate, start_values, tune
 
 
 @pytest.fixture(scope="module")

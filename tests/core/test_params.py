@@ -95,11 +95,11 @@ def test_table_2_gains_are_the_defaults() -> None:
 def test_config_files_are_complete_and_in_step_with_the_schema(name: str) -> None:
     from pathlib import Path
 
-    from elhs_core.cli import load_params_file, render_config
+    from elhs_core.paramfile import load_params_file, render_config
 
     path = Path(__file__).resolve().parents[2] / "config" / f"{name}.yaml"
     assert path.read_text() == render_config(name), (
-        f"config/{name}.yaml is stale: python -m elhs_core.cli config --preset {name} "
+        f"config/{name}.yaml is stale: python -m elhs_lab.cli config --preset {name} "
         f"--out config/{name}.yaml"
     )
     assert from_mapping(load_params_file(path), complete=True) == preset(name)

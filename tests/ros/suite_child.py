@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 from elhs_bringup.run import Suite, workspace_root
-from elhs_core.cli import load_params_file
+from elhs_core.paramfile import load_params_file
 from elhs_core.params import from_mapping
 
 

@@ -23,7 +23,7 @@ import pytest
 from suite_util import decode_bag, run_suite
 
 from elhs_bringup.run import default_controller
-from elhs_core.cli import load_params_file
+from elhs_core.paramfile import load_params_file
 from elhs_core.params import CONTROLLER_NAMES, from_mapping
 from elhs_core.runner import run_closed_loop
 
@@ -72,7 +72,7 @@ def test_lockstep_matches_offline_core(
 
 
 def _streams(run_dir: Path) -> dict[str, list[bytes]]:
-    from elhs_bringup.summary import BagSeries
+    from elhs_lab.summary import BagSeries
 
     raw = BagSeries(run_dir).raw
     return {t: raw[t] for t in ("/elhs/state", "/elhs/command", "/elhs/truth", "/clock")}

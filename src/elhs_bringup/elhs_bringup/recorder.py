@@ -30,8 +30,8 @@ from typing import Any
 
 import yaml
 
-from elhs_bringup.bag import BagWriter, TopicInfo, qos_dicts
 from elhs_core.params import SuiteParams, to_mapping
+from elhs_lab.bag import BagWriter, TopicInfo, qos_dicts
 from elhs_ros import topics
 from elhs_ros.node import ElhsNode, spin_nodes
 from elhs_ros.parameters import NodeParam

@@ -35,9 +35,9 @@ from pathlib import Path
 from typing import Any
 
 from elhs_bringup.recorder import git_revision, params_yaml, run_folder_name
-from elhs_core.cli import load_params_file, parse_set
 from elhs_core.errors import ParameterError
 from elhs_core.metrics import percentile
+from elhs_core.paramfile import load_params_file, parse_set
 from elhs_core.params import CONTROLLER_NAMES, PRESETS, SuiteParams, from_mapping
 from elhs_core.trajectories import TRAJECTORY_NAMES
 
@@ -485,7 +485,7 @@ def make_parser() -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
-    from elhs_bringup.summary import format_summary, summarize
+    from elhs_lab.summary import format_summary, summarize
 
     params = build_params(args)
     run_dir = Path(args.out) / run_folder_name(params.controller.name, params.trajectory.name)

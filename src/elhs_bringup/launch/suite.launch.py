@@ -8,7 +8,7 @@ The same executables and parameter files as ``make run`` (``python -m
 elhs_bringup.run``): ``config/<preset>.yaml`` (core sections) and ``config/nodes.yaml``
 (node sections), namespace ``/elhs``. Differences: the plant starts by itself once its
 endpoints are matched (``plant_sim.autostart``), and nothing computes the summary at
-the end; run ``python -m elhs_bringup.summary runs/<run>`` on the bag afterwards.
+the end; run ``python -m elhs_lab.summary runs/<run>`` on the bag afterwards.
 
 For a run spread over hosts, start only some of the nodes on each host with
 ``nodes:=plant_sim`` / ``nodes:=edo,controller,recorder`` and the same

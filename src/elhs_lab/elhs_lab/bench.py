@@ -1,4 +1,4 @@
-"""Benchmark of the offline core: ``python -m elhs_core.bench --out results/bench.json``.
+"""Benchmark of the offline core: ``python -m elhs_lab.bench --out results/bench.json``.
 
 Measures, on this machine, with ``time.perf_counter_ns`` around each call:
 
@@ -110,7 +110,7 @@ def _git_revision() -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="elhs_core.bench", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="elhs_lab.bench", description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="results/bench.json")
     args = parser.parse_args(argv)
     out = Path(args.out)

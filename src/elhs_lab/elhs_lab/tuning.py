@@ -29,9 +29,9 @@ import numpy as np
 import numpy.typing as npt
 from scipy.optimize import minimize
 
-from elhs_core.experiments import EXPERIMENTS, experiment_params
 from elhs_core.params import preset
 from elhs_core.runner import run_closed_loop
+from elhs_lab.experiments import EXPERIMENTS, experiment_params
 
 __all__ = ["TUNABLE", "TuningResult", "evaluate", "tune"]
 

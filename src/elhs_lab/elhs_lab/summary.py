@@ -1,6 +1,6 @@
 """Summary of a run, computed from its bag (not from any process's memory).
 
-``python -m elhs_bringup.summary runs/<run>`` reads the bag, decodes ``status``
+``python -m elhs_lab.summary runs/<run>`` reads the bag, decodes ``status``
 (every sample's error, PPF bounds and command), scores it with
 :func:`elhs_core.metrics.compute_metrics` (RMSE, max and mean absolute error in
 mm, time outside the PPF), counts the messages of every topic and compares them
@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from elhs_bringup.bag import read_messages, read_metadata_records
 from elhs_core.metrics import compute_metrics
+from elhs_lab.bag import BagDecoder, read_metadata_records, read_records
 
 __all__ = ["BagSeries", "compare_counts", "load_series", "main", "summarize"]
 
@@ -32,36 +32,34 @@ UNCHECKED = ("/diagnostics",)
 
 
 class BagSeries:
-    """The decoded control streams of a bag, keyed by sample seq."""
+    """The decoded control streams of a bag (decoded with its own embedded definitions).
+
+    Messages that cannot be decoded are counted per topic in ``undecodable`` and
+    skipped; every message still counts in ``counts``.
+    """
 
     def __init__(self, bag: Path) -> None:
-        from rclpy.serialization import deserialize_message
-
-        from elhs_msgs.msg import ControllerStatus, CylinderState, ValveCommand
-
-        types = {
-            "elhs_msgs/msg/CylinderState": CylinderState,
-            "elhs_msgs/msg/ValveCommand": ValveCommand,
-            "elhs_msgs/msg/ControllerStatus": ControllerStatus,
+        decoder = BagDecoder()
+        wanted = {
+            "elhs_msgs/msg/CylinderState": "states",
+            "elhs_msgs/msg/ValveCommand": "commands",
+            "elhs_msgs/msg/ControllerStatus": "status",
         }
         self.counts: dict[str, int] = {}
         self.raw: dict[str, list[bytes]] = {}
         self.states: list[Any] = []
         self.commands: list[Any] = []
         self.status: list[Any] = []
-        for topic, type_name, _, data in read_messages(bag):
+        for topic, type_name, _, data, schema in read_records(bag):
             self.counts[topic] = self.counts.get(topic, 0) + 1
             self.raw.setdefault(topic, []).append(data)
-            cls = types.get(type_name)
-            if cls is None:
+            book = wanted.get(type_name)
+            if book is None:
                 continue
-            msg = deserialize_message(data, cls)
-            if cls is CylinderState:
-                self.states.append(msg)
-            elif cls is ValveCommand:
-                self.commands.append(msg)
-            else:
-                self.status.append(msg)
+            msg = decoder.decode(topic, type_name, data, schema)
+            if msg is not None:
+                getattr(self, book).append(msg)
+        self.undecodable = dict(decoder.undecodable)
         meta = read_metadata_records(bag).get("elhs_run", {})
         self.run_metadata = meta
         params = yaml.safe_load(meta.get("parameters", "")) if meta else None
@@ -141,6 +139,7 @@ def summarize(run_dir: Path, extra: dict[str, Any] | None = None) -> dict[str, A
         "state_seq_gaps": _gaps([m.seq for m in series.states]),
         "command_seq_gaps": _gaps([m.state_seq for m in series.commands]),
         "plant": plant.get("counters", {}),
+        "undecodable_messages": series.undecodable,
     }
     if extra:
         summary.update(extra)
@@ -201,9 +200,7 @@ def format_summary(s: dict[str, Any]) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="elhs_bringup.summary", description=__doc__.splitlines()[0]
-    )
+    parser = argparse.ArgumentParser(prog="elhs_lab.summary", description=__doc__.splitlines()[0])
     parser.add_argument("run_dir", type=Path)
     args = parser.parse_args(argv)
     print(format_summary(summarize(args.run_dir)))

@@ -13,7 +13,7 @@ them; the messages' CDR bytes exactly as received.
 (the recorder calls it every ``recorder.flush_period_s``), so a writer killed
 with SIGKILL leaves a file that is complete up to its last flush but has no
 summary, footer or metadata.yaml. :func:`recover` turns that into a complete bag:
-``python -m elhs_bringup.bag recover runs/<bag>`` (or the ``recover_bag``
+``python -m elhs_lab.bag recover runs/<bag>`` (or the ``recover_bag``
 executable).
 """
 
@@ -37,11 +37,13 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 __all__ = [
+    "BagDecoder",
     "BagWriter",
     "TopicInfo",
     "message_definition",
     "qos_dicts",
     "read_messages",
+    "read_records",
     "recover",
     "write_metadata_yaml",
 ]
@@ -257,9 +259,16 @@ def _records(path: Path) -> Iterator[Any]:
 
 
 def read_messages(bag: Path) -> Iterator[tuple[str, str, int, bytes]]:
-    """(topic, type, log time ns, CDR bytes) of every message, in file order.
+    """(topic, type, log time ns, CDR bytes) of every message, in file order."""
+    for topic, type_name, log_ns, data, _ in read_records(bag):
+        yield topic, type_name, log_ns, data
 
-    Uses the indexed reader when the file is complete, the record stream otherwise.
+
+def read_records(bag: Path) -> Iterator[tuple[str, str, int, bytes, bytes]]:
+    """(topic, type, log time ns, CDR bytes, schema bytes) of every message, in file order.
+
+    Uses the indexed reader when the file is complete, the record stream otherwise
+    (a bag whose writer died is read up to its damage).
     """
     for path in mcap_files(bag):
         try:
@@ -270,7 +279,8 @@ def read_messages(bag: Path) -> Iterator[tuple[str, str, int, bytes]]:
                     raise McapError("no summary")
                 for schema, channel, message in reader.iter_messages(log_time_order=False):
                     name = schema.name if schema is not None else ""
-                    yield channel.topic, name, message.log_time, message.data
+                    sdata = schema.data if schema is not None else b""
+                    yield channel.topic, name, message.log_time, message.data, sdata
             continue
         except (McapError, EOFError, ValueError, OSError, AssertionError):
             pass
@@ -284,7 +294,49 @@ def read_messages(bag: Path) -> Iterator[tuple[str, str, int, bytes]]:
             elif isinstance(rec, Message) and rec.channel_id in channels:
                 ch = channels[rec.channel_id]
                 sch = schemas.get(ch.schema_id)
-                yield ch.topic, sch.name if sch else "", rec.log_time, rec.data
+                name = sch.name if sch else ""
+                yield ch.topic, name, rec.log_time, rec.data, sch.data if sch else b""
+
+
+class BagDecoder:
+    """Decodes CDR messages with the definitions embedded in the bag (no ROS needed).
+
+    :meth:`decode` returns None for a message it cannot decode (unknown type,
+    damaged bytes) and counts it in :attr:`undecodable` per topic.
+    """
+
+    def __init__(self) -> None:
+        from rosbags.typesys import Stores, get_typestore
+
+        self._store = get_typestore(Stores.EMPTY)
+        self._known: set[str] = set()
+        self._failed_types: set[str] = set()
+        self.undecodable: dict[str, int] = {}
+
+    def _register(self, type_name: str, schema: bytes) -> bool:
+        if type_name in self._known:
+            return True
+        if type_name in self._failed_types or not schema:
+            return False
+        from rosbags.typesys import get_types_from_msg
+
+        try:
+            types = get_types_from_msg(schema.decode(), type_name)
+            self._store.register({k: v for k, v in types.items() if k not in self._known})
+        except Exception:  # a schema the parser refuses: its messages are undecodable
+            self._failed_types.add(type_name)
+            return False
+        self._known.update(types)
+        return True
+
+    def decode(self, topic: str, type_name: str, data: bytes, schema: bytes) -> Any:
+        if self._register(type_name, schema):
+            try:
+                return self._store.deserialize_cdr(data, type_name)
+            except Exception:
+                pass
+        self.undecodable[topic] = self.undecodable.get(topic, 0) + 1
+        return None
 
 
 def read_metadata_records(bag: Path) -> dict[str, dict[str, str]]:
@@ -369,7 +421,7 @@ def info(bag: Path) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="elhs_bringup.bag", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="elhs_lab.bag", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     rec = sub.add_parser("recover", help="rebuild a bag whose writer died")
     rec.add_argument("bag", type=Path)
