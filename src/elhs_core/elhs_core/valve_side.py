@@ -1,0 +1,244 @@
+"""The valve side's command rules (issue 7): which command the valve applies, and when
+it falls back to the safe command.
+
+One module used by the plant simulator, and later by the CAN bridge and its emulator,
+so the rules are the same everywhere. :class:`ValveSide` is fed with the samples the
+valve side publishes (:meth:`ValveSide.published`) and the commands it receives
+(:meth:`ValveSide.offer`), and answers, for each step from sample ``k`` to ``k + 1``,
+the voltage to apply and the flags of the next published sample (:class:`Applied`).
+
+Rules, in order (issue 7):
+
+* a command from a publisher that is not authorised is refused and never held;
+* a command for a sample not yet published (``state_seq > k``) is refused;
+* a command older than the window (``state_seq < k - seq_window``) is refused;
+* a command older than the one held is ignored (reordering, not a fault);
+* otherwise it becomes the command held, whatever its voltage;
+* a refused command never replaces the one held, so one bogus message cannot lock
+  out the real stream;
+* at each step: no command held, or held for longer than the timeout, gives the safe
+  command with ``FLAG_COMMAND_TIMEOUT``; a held voltage that is NaN/Inf or beyond the
+  rated voltage gives the safe command with ``FLAG_COMMAND_INVALID``.
+
+No method but the constructor raises, whatever int or float it is given.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+from elhs_core.errors import ParameterError
+
+__all__ = [
+    "FLAG_COMMAND_INVALID",
+    "FLAG_COMMAND_REFUSED",
+    "FLAG_COMMAND_TIMEOUT",
+    "FLAG_SAFE_COMMAND_ACTIVE",
+    "SAFE_COMMAND_V",
+    "Applied",
+    "ValveSide",
+]
+
+SAFE_COMMAND_V = 0.0
+"""The safe command, V: spool at null (0 V for a D633). Not a parameter."""
+
+# CylinderState flag bits the valve side sets (same values as elhs_msgs/CylinderState).
+FLAG_SAFE_COMMAND_ACTIVE = 64
+"""The step that ended at this sample applied the safe command."""
+FLAG_COMMAND_INVALID = 128
+"""The command held was NaN/Inf or beyond +-rated voltage."""
+FLAG_COMMAND_TIMEOUT = 256
+"""No valid command within the timeout (or none yet)."""
+FLAG_COMMAND_REFUSED = 512
+"""Since the last sample a command was refused (future seq, too old, foreign publisher)."""
+
+_FLAGS_MASK = 0xFFFFFFFF  # CylinderState.flags is a uint32
+
+COUNTER_KEYS = (
+    "invalid_commands",
+    "future_commands",
+    "old_commands",
+    "foreign_commands",
+    "ignored_commands",
+    "malformed_commands",
+    "timeout_steps",
+    "safe_command_steps",
+    "fresh_command_steps",
+    "stale_command_steps",
+    "steps",
+)
+
+
+class Applied(NamedTuple):
+    """What the valve applies for one step (issue 7)."""
+
+    voltage_v: float
+    """What the valve gets for the next step, V."""
+    flags: int
+    """``FLAG_*`` bits for the next published sample."""
+    fresh: bool
+    """The command applied was computed from the latest published sample (seq == k)."""
+
+
+def _as_int(value: object) -> int | None:
+    """An integral sequence number, or None when ``value`` is not one (NaN, 1.5, str)."""
+    if isinstance(value, bool):
+        return int(value)
+    if isinstance(value, int):
+        return value
+    if isinstance(value, float) and math.isfinite(value) and value.is_integer():
+        return int(value)
+    return None
+
+
+def _as_float(value: object) -> float:
+    """``value`` as a float, NaN when it cannot be one (huge int, str, None)."""
+    try:
+        return float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError, OverflowError):
+        return math.nan
+
+
+class ValveSide:
+    """The valve side's command state machine (issue 7, section 2).
+
+    Args:
+        rated_voltage_v: rated input of the valve, V (a held voltage beyond +-this is
+            invalid).
+        command_timeout_s: longest time a command is applied after its receipt, s.
+        seq_window: how many samples a command may lag behind the last published
+            sample and still be held.
+
+    Raises:
+        ParameterError: a constructor argument is out of range.
+
+    Attributes:
+        counters: event counts, keys in :data:`COUNTER_KEYS` (``malformed_commands``
+            counts commands whose seq is not an integer or whose receipt time is not
+            finite; they are refused like the others).
+    """
+
+    def __init__(self, rated_voltage_v: float, command_timeout_s: float, seq_window: int) -> None:
+        if not (math.isfinite(rated_voltage_v) and rated_voltage_v > 0):
+            raise ParameterError("rated_voltage_v", rated_voltage_v, "must be finite and > 0")
+        if not (math.isfinite(command_timeout_s) and command_timeout_s > 0):
+            raise ParameterError("command_timeout_s", command_timeout_s, "must be finite and > 0")
+        if isinstance(seq_window, bool) or not isinstance(seq_window, int) or seq_window < 0:
+            raise ParameterError("seq_window", seq_window, "must be an integer >= 0")
+        self.rated_voltage_v = float(rated_voltage_v)
+        self.command_timeout_s = float(command_timeout_s)
+        self.seq_window = seq_window
+        self.counters: dict[str, int] = dict.fromkeys(COUNTER_KEYS, 0)
+        self._k: int | None = None  # seq of the last published sample
+        self._held_v = math.nan
+        self._held_seq: int | None = None
+        self._held_t = math.nan
+        self._held_invalid_counted = False
+        self._refused_pending = False
+
+    def published(self, seq: int) -> None:
+        """Record that the valve side published sample ``seq`` (commands refer to it).
+
+        A seq that steps back (a restarted valve side) drops a held command that refers
+        to a sample after it, so that command cannot shadow the new stream. A seq that
+        is not an integer is ignored.
+        """
+        s = _as_int(seq)
+        if s is None:
+            return
+        self._k = s
+        if self._held_seq is not None and self._held_seq > s:
+            self._drop_held()
+
+    def offer(
+        self, voltage_v: float, state_seq: int, now_s: float, authorised: bool = True
+    ) -> bool:
+        """Offer a command received at monotonic time ``now_s``, s (issue 7 rules).
+
+        Returns:
+            True when it is now the command held.
+        """
+        if not authorised:
+            return self._refuse("foreign_commands")
+        s = _as_int(state_seq)
+        t = _as_float(now_s)
+        if s is None or not math.isfinite(t):
+            return self._refuse("malformed_commands")
+        if self._k is None or s > self._k:
+            return self._refuse("future_commands")
+        if s < self._k - self.seq_window:
+            return self._refuse("old_commands")
+        if self._held_seq is not None and s < self._held_seq:
+            self.counters["ignored_commands"] += 1
+            return False
+        self._held_v = _as_float(voltage_v)
+        self._held_seq = s
+        self._held_t = t
+        self._held_invalid_counted = False
+        return True
+
+    def held_seq(self) -> int | None:
+        """The state seq of the command held, None when there is none."""
+        return self._held_seq
+
+    def step(self, now_s: float) -> Applied:
+        """What the valve applies for the step from sample k to k + 1 (issue 7).
+
+        A held command older than the timeout at ``now_s``, s, or one whose receipt time
+        lies more than the timeout after ``now_s`` (an inconsistent clock), or a
+        non-finite ``now_s``, counts as no command (timeout).
+        """
+        self.counters["steps"] += 1
+        age = _as_float(now_s) - self._held_t
+        if self._held_seq is None or not abs(age) <= self.command_timeout_s:
+            self.counters["timeout_steps"] += 1
+            self.counters["stale_command_steps"] += 1
+            return self._safe(FLAG_COMMAND_TIMEOUT, fresh=False)
+        fresh = self._held_seq == self._k
+        v = self._held_v
+        if not (math.isfinite(v) and abs(v) <= self.rated_voltage_v):
+            if not self._held_invalid_counted:
+                self.counters["invalid_commands"] += 1
+                self._held_invalid_counted = True
+            return self._safe(FLAG_COMMAND_INVALID, fresh=fresh)
+        self.counters["fresh_command_steps" if fresh else "stale_command_steps"] += 1
+        return Applied(v, self._take_refused(), fresh)
+
+    def timeout_step(self) -> Applied:
+        """Lockstep: the command for k never came in time: the safe command, timeout."""
+        self.counters["steps"] += 1
+        self.counters["timeout_steps"] += 1
+        return self._safe(FLAG_COMMAND_TIMEOUT, fresh=False)
+
+    def safe_step(self, reason_flags: int) -> Applied:
+        """The safe command for an external reason (foreign publisher, disarmed...).
+
+        ``reason_flags`` are OR'ed into the flags (masked to 32 bits; a value that is
+        not an integer adds nothing).
+        """
+        self.counters["steps"] += 1
+        r = _as_int(reason_flags)
+        return self._safe((r or 0) & _FLAGS_MASK, fresh=False)
+
+    def _safe(self, flags: int, *, fresh: bool) -> Applied:
+        self.counters["safe_command_steps"] += 1
+        return Applied(
+            SAFE_COMMAND_V, flags | FLAG_SAFE_COMMAND_ACTIVE | self._take_refused(), fresh
+        )
+
+    def _take_refused(self) -> int:
+        pending = self._refused_pending
+        self._refused_pending = False
+        return FLAG_COMMAND_REFUSED if pending else 0
+
+    def _refuse(self, counter: str) -> bool:
+        self.counters[counter] += 1
+        self._refused_pending = True
+        return False
+
+    def _drop_held(self) -> None:
+        self._held_v = math.nan
+        self._held_seq = None
+        self._held_t = math.nan
+        self._held_invalid_counted = False
