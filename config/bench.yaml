@@ -68,10 +68,15 @@
       zeta_u: 1.0
       zeta_d: 1.0
       boundary_margin: 1.0e-06
+    limits:
+      position_min_m: -0.0125
+      position_max_m: 0.0325
+      pressure_max_pa: 25000000.0
+      velocity_max_m_s: 5.0
+      glitch_tolerance_m: 0.0005
     controller:
       name: gismc_ppc
       u_max_v: 10.0
-      safe_command_v: 0.0
       pid:
         kp: 50.0
         ki: 10.0

@@ -11,7 +11,7 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
     ],
-    install_requires=["setuptools", "numpy", "scipy", "PyYAML"],
+    install_requires=["numpy", "scipy", "PyYAML"],
     zip_safe=False,
     maintainer="elhs bench maintainers",
     maintainer_email="maintainers@elhs-bench.org",

@@ -12,7 +12,6 @@ setup(
         ("share/" + package_name, ["package.xml"]),
     ],
     install_requires=[
-        "setuptools",
         "elhs_core",
         "numpy",
         "scipy",

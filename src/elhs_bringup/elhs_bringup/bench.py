@@ -35,7 +35,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from elhs_bringup.run import default_controller, make_parser, run
+from elhs_bringup.run import make_parser, run
 from elhs_core.metrics import percentile
 
 __all__ = ["bench_pingpong", "bench_suite", "main"]
@@ -136,7 +136,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--variants", action="store_true")
     parser.add_argument("--runs", default="runs/bench", help="where the bench runs go")
     args = parser.parse_args(argv)
-    controller = default_controller()
+    controller = "gismc_ppc"
     runs = Path(args.runs)
     compose = not args.no_compose
     started = time.monotonic()

@@ -35,7 +35,7 @@ class EchoNode(ElhsNode):
         self.control_subscription(CylinderState, PING, self._on_ping)
         self._msg = ValveCommand()
 
-    def _on_ping(self, msg: CylinderState) -> None:
+    def _on_ping(self, msg: CylinderState, trusted: bool) -> None:
         self._msg.state_seq = msg.seq
         self._msg.voltage_v = msg.position_m
         self.send(self.pub, self._msg)
@@ -57,7 +57,7 @@ class PingNode(ElhsNode):
         self._started = False
         self._ready_at: float | None = None
 
-    def _on_pong(self, msg: ValveCommand) -> None:
+    def _on_pong(self, msg: ValveCommand, trusted: bool) -> None:
         sent = self._sent.pop(msg.state_seq, None)
         if sent is not None:
             self.rtt_us.append((time.monotonic() - sent) * 1e6)

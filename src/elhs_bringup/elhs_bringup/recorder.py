@@ -30,22 +30,13 @@ from typing import Any
 
 import yaml
 
+from elhs_core.node_params import RecorderParams
 from elhs_core.params import SuiteParams, to_mapping
 from elhs_lab.bag import BagWriter, TopicInfo, qos_dicts
 from elhs_ros import topics
 from elhs_ros.node import ElhsNode, spin_nodes
-from elhs_ros.parameters import NodeParam
 
 __all__ = ["RecorderNode", "git_revision", "main", "run_folder_name"]
-
-NODE_PARAMS = (
-    NodeParam("recorder.bag_dir", "", "bag directory (empty: output_dir/<UTC>_<ctrl>_<traj>)"),
-    NodeParam("recorder.output_dir", "runs", "parent of the automatic bag directory"),
-    NodeParam("recorder.flush_period_s", 0.25, "close the chunk and flush (s)", 0.01, 0.5),
-    NodeParam("recorder.drain_timeout_s", 3.0, "longest drain at shutdown (s)", 0.0, 60.0),
-    NodeParam("recorder.git_revision", "", "git revision for the metadata (empty: ask git)"),
-    NodeParam("recorder.discover_topics", True, "also record new topics of the namespace"),
-)
 
 STATIC_TOPICS = (
     (topics.STATE, "elhs_msgs/msg/CylinderState", True),
@@ -98,7 +89,7 @@ def _msg_class(type_name: str) -> Any:
 
 class RecorderNode(ElhsNode):
     def __init__(self) -> None:
-        super().__init__("recorder", SuiteParams.SECTIONS, (), NODE_PARAMS)
+        super().__init__("recorder", SuiteParams.SECTIONS, (), (RecorderParams,))
         p = self.cfg.params
         bag_dir = str(self.cfg.value("recorder.bag_dir"))
         if not bag_dir:

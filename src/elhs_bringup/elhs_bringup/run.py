@@ -37,17 +37,14 @@ from typing import Any
 from elhs_bringup.recorder import git_revision, params_yaml, run_folder_name
 from elhs_core.errors import ParameterError
 from elhs_core.metrics import percentile
+from elhs_core.node_params import MODES
 from elhs_core.paramfile import load_params_file, parse_set
 from elhs_core.params import CONTROLLER_NAMES, PRESETS, SuiteParams, from_mapping
 from elhs_core.trajectories import TRAJECTORY_NAMES
 
-__all__ = ["Suite", "default_controller", "main", "workspace_root"]
+__all__ = ["Suite", "main", "workspace_root"]
 
 NAMESPACE = "/elhs"
-
-
-def default_controller() -> str:
-    return "gismc_ppc" if "gismc_ppc" in CONTROLLER_NAMES else "gismc_ppc_paper"
 
 
 def workspace_root() -> Path:
@@ -289,7 +286,7 @@ class Suite:
         out = {
             ("plant_sim", f"{ns}/state"): 2 + separate,  # recorder, EDO (, controller)
             ("plant_sim", f"{ns}/truth"): 1,
-            ("controller", f"{ns}/command"): 3,  # recorder, plant, EDO
+            ("controller", f"{ns}/command"): 2,  # recorder, plant
             ("controller", f"{ns}/status"): 1,
             ("edo", f"{ns}/estimate"): 1 + separate,  # recorder (, controller)
         }
@@ -464,10 +461,10 @@ def build_params(args: argparse.Namespace) -> SuiteParams:
 
 def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="elhs_bringup.run", description=__doc__.splitlines()[0])
-    parser.add_argument("--controller", default=default_controller(), choices=CONTROLLER_NAMES)
+    parser.add_argument("--controller", default="gismc_ppc", choices=CONTROLLER_NAMES)
     parser.add_argument("--trajectory", default="sine", choices=TRAJECTORY_NAMES)
     parser.add_argument("--duration", type=float, default=10.0, help="seconds of sim time")
-    parser.add_argument("--mode", default="lockstep", choices=("lockstep", "realtime"))
+    parser.add_argument("--mode", default="lockstep", choices=MODES)
     parser.add_argument("--preset", default="bench", choices=PRESETS)
     parser.add_argument("--params", help="core parameter file (default config/<preset>.yaml)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")

@@ -1,11 +1,12 @@
 """``edo_controller``: the EDO and controller nodes composed in one process.
 
 Two ordinary nodes in one executor (rclpy has no component container; this is the
-Python form of ROS 2 composition). The EDO hands each state and then each estimate to
-the controller by a direct call (before publishing the estimate), so the control
-path is one DDS hop (state -> EDO/controller -> command) instead of two, and the
-state is received and decoded once. Everything published is the same as with the
-two separate executables; the controller's results are the same (same inputs).
+Python form of ROS 2 composition). The EDO hands each state (with its source check)
+and then each estimate to the controller by a direct call (before publishing the
+estimate), so the control path is one DDS hop (state -> EDO/controller -> command)
+instead of two, and the state is received and decoded once. Everything published
+is the same as with the two separate executables; the controller's results are the
+same (same inputs).
 """
 
 from __future__ import annotations

@@ -9,9 +9,13 @@ For sample k it waits for state k and estimate k (matched by seq), then computes
 command k from them at t = k / loop.rate_hz, and publishes command and status with
 the state's stamp and ``state_seq`` k. Safety:
 
-* an invalid state (NaN/Inf field or a FLAG_*_INVALID / FLAG_SENSOR_FAULT bit) gives
-  the safe command at once, without waiting for the estimate, with FLAG_INVALID_STATE;
-  so does an estimate flagged FLAG_FAULT;
+* each state passes :class:`elhs_core.sample_gate.SampleGate`: duplicates, back-steps
+  and sequence jumps are dropped (one state with seq + 1e6 cannot lock the loop out);
+  a state that is invalid (NaN/Inf, a FLAG_*_INVALID / FLAG_SENSOR_FAULT bit, out of
+  ``limits.*`` range, a step faster than ``limits.velocity_max_m_s``) or that arrives
+  while a node other than ``state_source`` publishes on ``state`` gives the safe
+  command at once, without waiting for the estimate, with FLAG_INVALID_STATE; so does
+  an estimate flagged FLAG_FAULT;
 * real time: no new state for ``controller_node.stale_timeout_s`` (wall time) gives the
   safe command with FLAG_STALE_STATE, repeated every stale timeout while it lasts;
 * the core's Controller never returns NaN (non-finite law output -> safe command).
@@ -19,7 +23,8 @@ the state's stamp and ``state_seq`` k. Safety:
 Runtime changes of ``controller.*``, ``trajectory.*`` or ``ppf.*`` (set_parameters)
 build a new, reset controller; the change is taken only if that controller's command
 for the last sample is within ``controller_node.max_switch_jump_v`` of the command in
-force, otherwise refused with the jump as the reason.
+force, or closer to the safe command than it (a step toward safety is never refused);
+otherwise it is refused with the jump as the reason.
 """
 
 from __future__ import annotations
@@ -31,37 +36,25 @@ from typing import Any
 from elhs_core.assembly import make_controller
 from elhs_core.controllers.base import (
     FLAG_INVALID_STATE,
+    FLAG_SAFE_COMMAND,
     FLAG_STALE_STATE,
     Controller,
     ControlOutput,
 )
+from elhs_core.node_params import ControllerNodeParams
 from elhs_core.observer import EdoState
 from elhs_core.params import SuiteParams
+from elhs_core.sample_gate import Admission, SampleGate
+from elhs_core.streams import SampleJoin
+from elhs_core.valve_side import SAFE_COMMAND_V
 from elhs_msgs.msg import ControllerStatus, CylinderState, ObserverEstimate, ValveCommand
 from elhs_ros import topics
-from elhs_ros.convert import edo_from_msg, fill_command, fill_status, state_is_valid
+from elhs_ros.convert import edo_from_msg, fill_command, fill_status
 from elhs_ros.node import OK, WARN, ElhsNode, spin_nodes
-from elhs_ros.parameters import NodeParam
 
 __all__ = ["ControllerNode", "main"]
 
-NODE_PARAMS = (
-    NodeParam(
-        "controller_node.stale_timeout_s",
-        0.003,
-        "real time: no state for this long (s) gives the safe command",
-        1e-4,
-        1.0,
-    ),
-    NodeParam(
-        "controller_node.max_switch_jump_v",
-        1.0,
-        "largest command jump (V) a runtime switch of controller/trajectory may cause",
-        0.0,
-        20.0,
-        read_only=False,
-    ),
-)
+ESTIMATE_SOURCE = "edo"  # the node whose `estimate` the controller uses
 
 _NAN_EDO = EdoState(math.nan, math.nan, math.nan, math.nan, math.nan)
 
@@ -70,9 +63,9 @@ class ControllerNode(ElhsNode):
     def __init__(self, subscribe: bool = True) -> None:
         super().__init__(
             "controller",
-            ("loop", "model", "ppf", "controller", "trajectory"),
+            ("loop", "model", "ppf", "limits", "controller", "trajectory"),
             ("ppf", "controller", "trajectory"),
-            NODE_PARAMS,
+            (ControllerNodeParams,),
         )
         p = self.cfg.params
         self.controller: Controller = make_controller(p)
@@ -80,55 +73,67 @@ class ControllerNode(ElhsNode):
         self.trajectory_name = p.trajectory.name
         self.dt_s = p.loop.period_s
         self.lockstep = self.mode == "lockstep"
-        self.stale_timeout_s = float(self.cfg.value("controller_node.stale_timeout_s"))
+        node: ControllerNodeParams = self.cfg.section(ControllerNodeParams)
+        self.stale_timeout_s = node.stale_timeout_s
+        self.gate = SampleGate(
+            p.limits, p.loop.period_s, self.common.seq_window, self.common.seq_resync_samples
+        )
         self.cmd_pub = self.stream_publisher(ValveCommand, topics.COMMAND)
         self.status_pub = self.stream_publisher(ControllerStatus, topics.STATUS, required=False)
         if subscribe:  # composed with the EDO, which hands both over directly
-            self.control_subscription(CylinderState, topics.STATE, self.on_state)
-            self.control_subscription(ObserverEstimate, topics.ESTIMATE, self.on_estimate)
+            self.control_subscription(
+                CylinderState, topics.STATE, self.on_state, source=self.common.state_source
+            )
+            self.control_subscription(
+                ObserverEstimate, topics.ESTIMATE, self.on_estimate, source=ESTIMATE_SOURCE
+            )
         self._cmd = ValveCommand()
         self._status = ControllerStatus()
-        self._states: dict[int, CylinderState] = {}
-        self._estimates: dict[int, ObserverEstimate] = {}
+        self._join: SampleJoin[CylinderState, ObserverEstimate] = SampleJoin()
         self._last_seq = -1  # seq of the last sample a command was computed for
         self._last_state: CylinderState | None = None
-        self._last_state_at = 0.0
         self._stale_at = 0.0  # next time a stale safe command is due
         self._last_inputs: tuple[Any, ...] | None = None
         self._candidate: Controller | None = None
         self.cfg.accept = self._accept
         self.cfg.commit = self._commit
-        for name in ("commands", "safe_commands", "stale_commands", "dropped_samples"):
-            self.counters[name] = 0
+        self.counters.update(
+            {"commands": 0, "safe_commands": 0, "stale_commands": 0, "untrusted_estimates": 0}
+        )
         self.health = "waiting for state"
 
     # -- inputs ---------------------------------------------------------------------
-    def on_state(self, msg: CylinderState) -> None:
-        seq = msg.seq
-        if seq <= self._last_seq:
-            self.counters["dropped_samples"] += 1
+    def on_state(self, msg: CylinderState, trusted: bool) -> None:
+        verdict = self.gate.admit(
+            msg.seq,
+            msg.position_m,
+            msg.p1_pa,
+            msg.p2_pa,
+            msg.supply_pressure_pa,
+            msg.flags,
+            trusted,
+        )
+        if verdict is Admission.DROP:
             return
         now = time.monotonic()
         self._last_state = msg
-        self._last_state_at = now
         self._stale_at = now + self.stale_timeout_s
-        if not state_is_valid(msg):
+        if verdict is Admission.UNSAFE:
             self._compute(msg, _NAN_EDO, 0.0, 0.0, FLAG_INVALID_STATE)
             return
-        self._states[seq] = msg
-        self._try(seq)
+        pair = self._join.add_state(msg.seq, msg)
+        if pair is not None:
+            self._use(*pair)
 
-    def on_estimate(self, msg: ObserverEstimate) -> None:
-        if msg.state_seq <= self._last_seq:
+    def on_estimate(self, msg: ObserverEstimate, trusted: bool) -> None:
+        if not trusted:
+            self.counters["untrusted_estimates"] += 1
             return
-        self._estimates[msg.state_seq] = msg
-        self._try(msg.state_seq)
+        pair = self._join.add_estimate(msg.state_seq, msg)
+        if pair is not None:
+            self._use(*pair)
 
-    def _try(self, seq: int) -> None:
-        state = self._states.get(seq)
-        est = self._estimates.get(seq)
-        if state is None or est is None:
-            return
+    def _use(self, state: CylinderState, est: ObserverEstimate) -> None:
         flags = FLAG_INVALID_STATE if est.flags & ObserverEstimate.FLAG_FAULT else 0
         self._compute(
             state, edo_from_msg(est), est.diff_velocity_m_s, est.diff_acceleration_m_s2, flags
@@ -146,15 +151,8 @@ class ControllerNode(ElhsNode):
         if not flags:
             self._last_inputs = inputs
         self._publish(out, seq, state)
-        if seq > self._last_seq:
-            self._last_seq = seq
-        for book in (self._states, self._estimates):
-            for old in [k for k in book if k <= seq]:
-                del book[old]
-        if len(self._states) > 100 or len(self._estimates) > 100:  # a peer lost samples
-            self.counters["dropped_samples"] += len(self._states) + len(self._estimates)
-            self._states.clear()
-            self._estimates.clear()
+        self._last_seq = max(self._last_seq, seq)
+        self._join.done(seq)
 
     def _publish(self, out: ControlOutput, seq: int, state: CylinderState) -> None:
         stamp = state.header.stamp
@@ -163,10 +161,12 @@ class ControllerNode(ElhsNode):
         self.send(self.cmd_pub, self._cmd)
         self.send(self.status_pub, self._status)
         self.counters["commands"] += 1
-        if out.command_v == self.controller.safe_command_v and out.flags & 32:
+        if out.flags & FLAG_SAFE_COMMAND:
             self.counters["safe_commands"] += 1
             self.level = WARN
-            self.health = "safe command: " + ("stale state" if out.flags & 8 else "invalid input")
+            self.health = "safe command: " + (
+                "stale state" if out.flags & FLAG_STALE_STATE else "invalid input"
+            )
         elif self.level != OK or self.health == "waiting for state":
             self.level = OK
             self.health = "running"
@@ -198,15 +198,18 @@ class ControllerNode(ElhsNode):
     # -- runtime switch ----------------------------------------------------------------------
     def _accept(self, params: SuiteParams, changed: set[str]) -> str | None:
         candidate = make_controller(params)
-        limit = float(self.cfg.value("controller_node.max_switch_jump_v"))
+        limit = float(self.cfg.section(ControllerNodeParams).max_switch_jump_v)
         if self._last_inputs is not None:
             trial = candidate.compute(*self._last_inputs)
-            jump = abs(trial.command_v - self.controller.last_command_v)
-            if not jump <= limit:
+            current = self.controller.last_command_v
+            jump = abs(trial.command_v - current)
+            # a switch toward the safe command is a step toward safety: always taken
+            toward_safe = abs(trial.command_v - SAFE_COMMAND_V) <= abs(current - SAFE_COMMAND_V)
+            if not (jump <= limit or toward_safe):
                 return (
                     f"refused: switching to controller {params.controller.name!r} / trajectory "
-                    f"{params.trajectory.name!r} would jump the command by {jump:.3g} V "
-                    f"> controller_node.max_switch_jump_v = {limit:g} V"
+                    f"{params.trajectory.name!r} would jump the command by {jump:.3g} V away "
+                    f"from the safe command > controller_node.max_switch_jump_v = {limit:g} V"
                 )
             candidate.reset()
         self._candidate = candidate
@@ -229,6 +232,8 @@ class ControllerNode(ElhsNode):
             "controller": self.controller_name,
             "trajectory": self.trajectory_name,
             "last_seq": self._last_seq,
+            **self.gate.counters,
+            "join_dropped": self._join.counters["dropped"],
         }
 
 

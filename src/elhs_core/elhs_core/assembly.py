@@ -56,5 +56,4 @@ def make_controller(params: SuiteParams) -> Controller:
         make_trajectory(params.trajectory),
         PrescribedPerformance(params.ppf),
         c.u_max_v,
-        c.safe_command_v,
     )

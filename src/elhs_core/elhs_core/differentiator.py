@@ -71,9 +71,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
-from elhs_core import checks
-from elhs_core.errors import ParameterError
+from elhs_core import schema
+from elhs_core.schema import param
 
 __all__ = [
     "LEVANT_LAMBDAS_2003",
@@ -110,32 +111,25 @@ class LevantParams:
         substeps: Euler steps per sample, the measurement held over them.
     """
 
-    lipschitz_m_s3: float = 100.0
-    lambdas: tuple[float, float, float] = LEVANT_LAMBDAS_REVISED
-    second_exponent: float = LEVANT_SECOND_EXPONENT
-    dt_s: float = 0.001
-    substeps: int = 1
+    SECTION: ClassVar[str] = "differentiator"
+
+    lipschitz_m_s3: float = param(
+        100.0, "bound L on the third derivative of the position (eq. 35)", "m/s^3", gt=0
+    )
+    lambdas: tuple[float, float, float] = param(
+        LEVANT_LAMBDAS_REVISED, "(lambda0, lambda1, lambda2) of eq. 35", gt=0
+    )
+    second_exponent: float = param(
+        LEVANT_SECOND_EXPONENT,
+        "exponent of eq. 35's second line: 0.5 Levant's, 2/3 the paper's misprint",
+        gt=0,
+        lt=1,
+    )
+    dt_s: float = param(0.001, "sample period; must equal 1 / loop.rate_hz", "s", gt=0)
+    substeps: int = param(1, "Euler steps per sample, the measurement held over them", ge=1)
 
     def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self) -> None:
-        """Raise :class:`ParameterError` naming ``differentiator.<field>`` on a bad value."""
-        checks.positive("differentiator.lipschitz_m_s3", self.lipschitz_m_s3)
-        lambdas: object = self.lambdas
-        if not isinstance(lambdas, tuple) or len(lambdas) != 3:
-            raise ParameterError(
-                "differentiator.lambdas", lambdas, "must be a tuple of 3 numbers > 0"
-            )
-        for i, lam in enumerate(lambdas):
-            checks.positive(f"differentiator.lambdas[{i}]", lam)
-        exponent = checks.finite("differentiator.second_exponent", self.second_exponent)
-        if not 0.0 < exponent < 1.0:
-            raise ParameterError(
-                "differentiator.second_exponent", self.second_exponent, "must be in (0, 1)"
-            )
-        checks.positive("differentiator.dt_s", self.dt_s)
-        checks.integer_at_least("differentiator.substeps", self.substeps, 1)
+        schema.validate(self)
 
     @property
     def gains(self) -> tuple[float, float, float]:
@@ -172,7 +166,6 @@ class LevantDifferentiator:
 
     def __init__(self, params: LevantParams | None = None) -> None:
         self._params = LevantParams() if params is None else params
-        self._params.validate()
         g1, g2, g3 = self._params.gains
         self._g1 = g1
         self._g2 = g2

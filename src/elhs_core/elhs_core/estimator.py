@@ -2,8 +2,9 @@
 
 This is what the EDO node runs: measured position and load pressure plus the
 previous command in, velocity/acceleration from the differentiator and the
-EDO's estimates out. A non-finite measurement is not fed to either; the
-estimates are held and reported invalid.
+EDO's estimates out. A non-finite measurement (or one the caller found invalid,
+:meth:`Estimator.invalid`) is not fed to either; the estimates are held and reported
+invalid, and the next valid sample starts both afresh from the measurement.
 """
 
 from __future__ import annotations
@@ -44,6 +45,19 @@ class Estimator:
     def reset(self) -> None:
         self._started = False
 
+    def invalid(self) -> Estimate:
+        """A sample that must not be used: the estimates are held and reported invalid,
+        and the next valid sample re-initialises the differentiator and the EDO from
+        the measurement (so an invalid stretch leaves no garbage behind)."""
+        self._started = False
+        self._last = self._last._replace(valid=False)
+        return self._last
+
+    @property
+    def restarting(self) -> bool:
+        """The next valid sample re-initialises the estimates (FLAG_RESET)."""
+        return not self._started
+
     def update(self, position_m: float, load_pressure_pa: float, command_v: float) -> Estimate:
         """One sample; ``command_v`` is the command applied since the previous sample."""
         if not (
@@ -51,8 +65,7 @@ class Estimator:
             and math.isfinite(load_pressure_pa)
             and math.isfinite(command_v)
         ):
-            self._last = self._last._replace(valid=False)
-            return self._last
+            return self.invalid()
         if not self._started:
             self.differentiator.reset(position_m)
             self.edo.reset(position_m)

@@ -9,9 +9,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import cached_property
+from typing import ClassVar
 
-from elhs_core import checks
+from elhs_core import schema
 from elhs_core.errors import ParameterError
+from elhs_core.schema import param
 
 __all__ = ["ModelParams", "hydraulic_natural_frequency_hz", "nominal_g", "nominal_h"]
 
@@ -20,32 +22,22 @@ __all__ = ["ModelParams", "hydraulic_natural_frequency_hz", "nominal_g", "nomina
 class ModelParams:
     """Table 1, SI units (the paper's MPa and mm converted)."""
 
-    mass_kg: float = 4.5
-    viscous_damping_n_s_m: float = 450.0
-    area_m2: float = 4.0e-4
-    bulk_modulus_pa: float = 1.25e9
-    valve_gain_m3_s_v_sqrt_pa: float = 3.2e-8
-    supply_pressure_pa: float = 16.0e6
-    return_pressure_pa: float = 0.1e6
-    control_volume_m3: float = 6.0e-5
-    leakage_m5_n_s: float = 1.2e-11
+    SECTION: ClassVar[str] = "model"
+
+    mass_kg: float = param(4.5, "moving mass m (Table 1)", "kg", gt=0)
+    viscous_damping_n_s_m: float = param(450.0, "viscous damping B (Table 1)", "N s/m", ge=0)
+    area_m2: float = param(4.0e-4, "piston area A (Table 1)", "m^2", gt=0)
+    bulk_modulus_pa: float = param(1.25e9, "effective bulk modulus beta_e (Table 1)", "Pa", gt=0)
+    valve_gain_m3_s_v_sqrt_pa: float = param(
+        3.2e-8, "valve flow gain k_q (Table 1)", "m^3/(s V sqrt(Pa))", gt=0
+    )
+    supply_pressure_pa: float = param(16.0e6, "supply pressure P_s (Table 1)", "Pa", gt=0)
+    return_pressure_pa: float = param(0.1e6, "return pressure P_r", "Pa", ge=0)
+    control_volume_m3: float = param(6.0e-5, "control volume V_c (Table 1)", "m^3", gt=0)
+    leakage_m5_n_s: float = param(1.2e-11, "leakage coefficient C_t (Table 1)", "m^5/(N s)", ge=0)
 
     def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self) -> None:
-        """Refuse a bad value with a one-line :class:`ParameterError`."""
-        for name in (
-            "mass_kg",
-            "area_m2",
-            "bulk_modulus_pa",
-            "valve_gain_m3_s_v_sqrt_pa",
-            "supply_pressure_pa",
-            "control_volume_m3",
-        ):
-            checks.positive("model." + name, getattr(self, name))
-        for name in ("viscous_damping_n_s_m", "return_pressure_pa", "leakage_m5_n_s"):
-            checks.non_negative("model." + name, getattr(self, name))
+        schema.validate(self)
         if self.return_pressure_pa >= self.supply_pressure_pa:
             raise ParameterError(
                 "model.return_pressure_pa",

@@ -29,13 +29,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 
-from elhs_core import checks
+from elhs_core import checks, schema
 from elhs_core.model import ModelParams, nominal_g, nominal_h
+from elhs_core.schema import param
 
 __all__ = [
     "H_SOURCES",
@@ -53,19 +54,19 @@ H_SOURCES = ("differentiator", "observer")
 class ObserverParams:
     """EDO gains (Table 2: L1 = 40, alpha1 = 0.1) and discretisation."""
 
-    l1: float = 40.0
-    alpha1: float = 0.1
-    h_source: str = "differentiator"
-    substeps: int = 1
+    SECTION: ClassVar[str] = "observer"
+
+    l1: float = param(40.0, "EDO bandwidth L1 (eq. 8, Table 2)", "1/s", gt=0)
+    alpha1: float = param(0.1, "adaptation rate alpha1 of eq. 16 (Table 2)", ge=0)
+    h_source: str = param(
+        "differentiator",
+        "velocity in h(x) of eq. 3: the Levant differentiator's or the EDO's own",
+        choices=H_SOURCES,
+    )
+    substeps: int = param(1, "Euler sub-steps of the EDO per control period", ge=1)
 
     def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self) -> None:
-        checks.positive("observer.l1", self.l1)
-        checks.non_negative("observer.alpha1", self.alpha1)
-        checks.one_of("observer.h_source", self.h_source, H_SOURCES)
-        checks.integer_at_least("observer.substeps", self.substeps, 1)
+        schema.validate(self)
 
 
 class EdoState(NamedTuple):

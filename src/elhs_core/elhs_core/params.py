@@ -10,13 +10,14 @@ refused the same way everywhere, with a one-line :class:`ParameterError`.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 import typing
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, TypeVar
 
-from elhs_core import checks
+from elhs_core import schema
 from elhs_core.controllers.asmc import AsmcGains
 from elhs_core.controllers.bceso import BcesoGains
 from elhs_core.controllers.gismc_ppc import GismcGains
@@ -28,18 +29,22 @@ from elhs_core.model import ModelParams
 from elhs_core.observer import ObserverParams
 from elhs_core.plant import PlantParams
 from elhs_core.ppf import PpfParams
+from elhs_core.schema import param
 from elhs_core.trajectories import TrajectoryParams
 
 __all__ = [
     "CONTROLLER_NAMES",
     "PRESETS",
     "ControllerParams",
+    "LimitsParams",
     "LoopParams",
     "SuiteParams",
+    "build_section",
     "flatten",
     "from_mapping",
     "preset",
     "to_mapping",
+    "unknown_hint",
 ]
 
 CONTROLLER_NAMES = ("pid", "pidff", "asmc", "bceso", "gismc_ppc", "gismc_ppc_paper")
@@ -50,12 +55,13 @@ PRESETS = ("paper", "bench")
 class LoopParams:
     """Control loop timing: 1 kHz, zero-order hold."""
 
-    rate_hz: float = 1000.0
-    duration_s: float = 10.0
+    SECTION: ClassVar[str] = "loop"
+
+    rate_hz: float = param(1000.0, "control rate (1 / sample period)", "Hz", ge=10.0, le=20000.0)
+    duration_s: float = param(10.0, "length of a run", "s", gt=0)
 
     def __post_init__(self) -> None:
-        checks.in_range("loop.rate_hz", self.rate_hz, 10.0, 20000.0)
-        checks.positive("loop.duration_s", self.duration_s)
+        schema.validate(self)
 
     @property
     def period_s(self) -> float:
@@ -63,12 +69,50 @@ class LoopParams:
 
 
 @dataclass(frozen=True)
-class ControllerParams:
-    """Which law runs (``name``), its output limits, and every law's gains."""
+class LimitsParams:
+    """What a plausible measurement is (issue 7 section 3): a sample outside these is
+    invalid and gives the safe command at once, as a flagged one does."""
 
-    name: str = "gismc_ppc"
-    u_max_v: float = 10.0
-    safe_command_v: float = 0.0
+    SECTION: ClassVar[str] = "limits"
+
+    position_min_m: float = param(
+        -0.0125, "lowest plausible position: the stroke's lower end with a margin", "m"
+    )
+    position_max_m: float = param(
+        0.0325, "highest plausible position: the stroke's upper end with a margin", "m"
+    )
+    pressure_max_pa: float = param(
+        25.0e6, "highest plausible chamber or supply pressure (lowest: 0)", "Pa", gt=0
+    )
+    velocity_max_m_s: float = param(
+        5.0, "largest physical rod speed: a bigger step in one period is a glitch", "m/s", gt=0
+    )
+    glitch_tolerance_m: float = param(
+        0.5e-3, "position step allowed beyond velocity_max_m_s * period (noise, ADC)", "m", ge=0
+    )
+
+    def __post_init__(self) -> None:
+        schema.validate(self)
+        if self.position_min_m >= self.position_max_m:
+            raise ParameterError(
+                "limits.position_min_m",
+                self.position_min_m,
+                f"must be < limits.position_max_m ({self.position_max_m})",
+            )
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """Which law runs (``name``), its output limit, and every law's gains.
+
+    There is no safe-command parameter: the safe command belongs to the valve
+    (:data:`elhs_core.valve_side.SAFE_COMMAND_V`, spool at null) and is not tunable.
+    """
+
+    SECTION: ClassVar[str] = "controller"
+
+    name: str = param("gismc_ppc", "control law", choices=CONTROLLER_NAMES, runtime=True)
+    u_max_v: float = param(10.0, "saturation of the command", "V", gt=0, le=10.0)
     pid: PidGains = field(default_factory=PidGains)
     pidff: PidffGains = field(default_factory=PidffGains)
     asmc: AsmcGains = field(default_factory=AsmcGains)
@@ -77,15 +121,7 @@ class ControllerParams:
     gismc_ppc_paper: GismcPaperGains = field(default_factory=GismcPaperGains)
 
     def __post_init__(self) -> None:
-        checks.one_of("controller.name", self.name, CONTROLLER_NAMES)
-        checks.in_range("controller.u_max_v", self.u_max_v, 1e-3, 10.0)
-        checks.finite("controller.safe_command_v", self.safe_command_v)
-        if abs(self.safe_command_v) > self.u_max_v:
-            raise ParameterError(
-                "controller.safe_command_v",
-                self.safe_command_v,
-                f"must be within +-controller.u_max_v ({self.u_max_v})",
-            )
+        schema.validate(self)
 
 
 @dataclass(frozen=True)
@@ -99,6 +135,7 @@ class SuiteParams:
     differentiator: LevantParams = field(default_factory=LevantParams)
     observer: ObserverParams = field(default_factory=ObserverParams)
     ppf: PpfParams = field(default_factory=PpfParams)
+    limits: LimitsParams = field(default_factory=LimitsParams)
     controller: ControllerParams = field(default_factory=ControllerParams)
     trajectory: TrajectoryParams = field(default_factory=lambda: TrajectoryParams(name="sine"))
 
@@ -109,12 +146,13 @@ class SuiteParams:
         "differentiator",
         "observer",
         "ppf",
+        "limits",
         "controller",
         "trajectory",
     )
 
     def __post_init__(self) -> None:
-        checks.one_of("preset", self.preset, PRESETS)
+        schema.check_value("preset", str, _PRESET_SPEC, self.preset)
         if not math.isclose(self.differentiator.dt_s, self.loop.period_s, rel_tol=1e-12):
             raise ParameterError(
                 "differentiator.dt_s",
@@ -122,6 +160,8 @@ class SuiteParams:
                 f"must equal the loop period 1 / loop.rate_hz = {self.loop.period_s}",
             )
 
+
+_PRESET_SPEC = schema.Spec("parameter preset: the defaults of every section", choices=PRESETS)
 
 _BENCH_PLANT = PlantParams(
     hydraulic_model="two_chamber",
@@ -143,7 +183,7 @@ def preset(name: str) -> SuiteParams:
     friction, an external load, end stops, 1 um position and 20 kPa pressure
     noise, 16-bit ADC quantisation.
     """
-    checks.one_of("preset", name, PRESETS)
+    schema.check_value("preset", str, _PRESET_SPEC, name)
     if name == "paper":
         return SuiteParams(preset="paper", plant=PlantParams())
     return SuiteParams(preset="bench", plant=_BENCH_PLANT)
@@ -198,6 +238,14 @@ def _unflatten(mapping: Mapping[str, Any]) -> dict[str, Any]:
 T = TypeVar("T")
 
 
+def unknown_hint(key: str, names: Sequence[str], prefix: str = "", what: str = "parameter") -> str:
+    """``unknown parameter; did you mean plant_sim.command_timeout_s?`` (or the list)."""
+    close = difflib.get_close_matches(key, list(names), n=1, cutoff=0.6)
+    if close:
+        return f"unknown {what}; did you mean {prefix}{close[0]}?"
+    return f"unknown {what}; allowed: " + ", ".join(prefix + n for n in names)
+
+
 def _coerce(name: str, annotation: Any, value: Any) -> Any:
     """Check a leaf's type against the dataclass annotation (int accepted for float)."""
     if annotation is bool:
@@ -232,9 +280,7 @@ def _build(cls: type[T], base: T, mapping: Mapping[str, Any], prefix: str, compl
     names = [f.name for f in dataclasses.fields(cls)]  # type: ignore[arg-type]
     for key in mapping:
         if key not in names:
-            raise ParameterError(
-                prefix + key, mapping[key], "unknown parameter; allowed: " + ", ".join(names)
-            )
+            raise ParameterError(prefix + key, mapping[key], unknown_hint(key, names, prefix))
     changes: dict[str, Any] = {}
     for fname in names:
         full = prefix + fname
@@ -253,6 +299,11 @@ def _build(cls: type[T], base: T, mapping: Mapping[str, Any], prefix: str, compl
     return dataclasses.replace(base, **changes)  # type: ignore[type-var]
 
 
+def build_section(cls: type[T], mapping: Mapping[str, Any], prefix: str) -> T:
+    """One params dataclass from its defaults and a (nested) mapping, validated."""
+    return _build(cls, cls(), _unflatten(mapping), prefix, False)
+
+
 def from_mapping(mapping: Mapping[str, Any], *, complete: bool = False) -> SuiteParams:
     """Build and validate :class:`SuiteParams` from a (nested or dotted) mapping.
 
@@ -267,9 +318,7 @@ def from_mapping(mapping: Mapping[str, Any], *, complete: bool = False) -> Suite
     for key in tree:
         if key not in SuiteParams.SECTIONS:
             raise ParameterError(
-                key,
-                tree[key],
-                "unknown section; allowed: preset, " + ", ".join(SuiteParams.SECTIONS),
+                key, tree[key], unknown_hint(key, ("preset", *SuiteParams.SECTIONS), "", "section")
             )
     loop = _build(LoopParams, base.loop, tree.get("loop", {}), "loop.", complete)
     diff_tree = dict(tree.get("differentiator", {}))

@@ -23,12 +23,13 @@ from __future__ import annotations
 import math
 import random
 from dataclasses import dataclass, fields
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
-from elhs_core import checks
+from elhs_core import checks, schema
 from elhs_core import plant_kernel as K  # noqa: N812
 from elhs_core.errors import ParameterError
 from elhs_core.model import ModelParams, nominal_g, nominal_h
+from elhs_core.schema import param
 from elhs_core.valve import second_order_zoh
 
 __all__ = [
@@ -46,81 +47,56 @@ HYDRAULIC_MODELS = ("load_pressure", "two_chamber")
 class PlantParams:
     """Plant parameters, SI units. Defaults are Table 1 with every realism term off."""
 
+    SECTION: ClassVar[str] = "plant"
+
     # model and integration
-    hydraulic_model: str = "load_pressure"
-    substeps: int = 10
-    initial_position_m: float = 0.0
+    hydraulic_model: str = param(
+        "load_pressure",
+        "load_pressure: eq. 1 as printed; two_chamber: P1 and P2 integrated apart",
+        choices=HYDRAULIC_MODELS,
+    )
+    substeps: int = param(10, "RK4 sub-steps per control period", ge=1)
+    initial_position_m: float = param(0.0, "piston position at t = 0", "m")
     # the simulated cylinder may differ from the nominal model (Table 1) the
     # controllers use: true value = nominal value * scale
-    valve_gain_scale: float = 1.0
-    bulk_modulus_scale: float = 1.0
-    mass_scale: float = 1.0
+    valve_gain_scale: float = param(1.0, "true valve flow gain / model.valve_gain", gt=0)
+    bulk_modulus_scale: float = param(1.0, "true bulk modulus / model.bulk_modulus", gt=0)
+    mass_scale: float = param(1.0, "true moving mass / model.mass_kg", gt=0)
     # valve: command range and spool dynamics (MOOG D633 class, second order)
-    rated_voltage_v: float = 10.0
-    spool_dynamics: bool = False
-    spool_natural_frequency_hz: float = 60.0
-    spool_damping_ratio: float = 0.7
+    rated_voltage_v: float = param(
+        10.0, "valve rated input; a command beyond +-this is refused", "V", gt=0
+    )
+    spool_dynamics: bool = param(False, "second-order spool dynamics (else spool = command)")
+    spool_natural_frequency_hz: float = param(60.0, "spool natural frequency", "Hz", gt=0)
+    spool_damping_ratio: float = param(0.7, "spool damping ratio", gt=0)
     # friction beyond the viscous term of eq. 1 (Coulomb + Stribeck, tanh-smoothed)
-    friction: bool = False
-    coulomb_friction_n: float = 30.0
-    static_friction_n: float = 50.0
-    stribeck_velocity_m_s: float = 0.005
-    friction_smoothing_m_s: float = 0.002
+    friction: bool = param(False, "Coulomb and Stribeck friction beyond eq. 1's viscous term")
+    coulomb_friction_n: float = param(30.0, "Coulomb friction force", "N", ge=0)
+    static_friction_n: float = param(50.0, "static (breakaway) friction force", "N", ge=0)
+    stribeck_velocity_m_s: float = param(0.005, "Stribeck velocity", "m/s", gt=0)
+    friction_smoothing_m_s: float = param(0.002, "tanh smoothing velocity of sign(v)", "m/s", gt=0)
     # external load force F = F0 + F1 sin(2 pi f t), opposing positive x
-    load: bool = False
-    load_force_n: float = 100.0
-    load_amplitude_n: float = 200.0
-    load_frequency_hz: float = 0.3
+    load: bool = param(False, "external load F0 + F1 sin(2 pi f t), opposing positive x")
+    load_force_n: float = param(100.0, "constant part F0 of the load", "N")
+    load_amplitude_n: float = param(200.0, "amplitude F1 of the load", "N", ge=0)
+    load_frequency_hz: float = param(0.3, "frequency f of the load", "Hz", ge=0)
     # stroke (25 mm) and end stops; references of 0..20 mm sit 2.5 mm inside each end
-    end_stops: bool = False
-    stroke_min_m: float = -0.0025
-    stroke_max_m: float = 0.0225
+    end_stops: bool = param(False, "stiff end stops at the stroke ends")
+    stroke_min_m: float = param(-0.0025, "lower end of the stroke", "m")
+    stroke_max_m: float = param(0.0225, "upper end of the stroke", "m")
     # sensors
-    position_noise_m: float = 0.0
-    pressure_noise_pa: float = 0.0
-    adc_bits: int = 0
-    position_range_m: float = 0.5
-    pressure_range_pa: float = 30.0e6
-    noise_seed: int = 1
+    position_noise_m: float = param(0.0, "position sensor noise (1 sigma)", "m", ge=0)
+    pressure_noise_pa: float = param(0.0, "pressure transducer noise (1 sigma)", "Pa", ge=0)
+    adc_bits: int = param(0, "ADC resolution of every sensor channel (0: none)", ge=8, zero_or=True)
+    position_range_m: float = param(0.5, "position sensor span (ADC full scale)", "m", gt=0)
+    pressure_range_pa: float = param(
+        30.0e6, "pressure transducer span (ADC full scale)", "Pa", gt=0
+    )
+    noise_seed: int = param(1, "seed of the sensor noise", ge=0)
 
     def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self) -> None:
-        """Refuse a bad value with a one-line :class:`ParameterError`."""
+        schema.validate(self)
         p = "plant."
-        for name in (
-            "valve_gain_scale",
-            "bulk_modulus_scale",
-            "mass_scale",
-            "rated_voltage_v",
-            "spool_natural_frequency_hz",
-            "spool_damping_ratio",
-            "stribeck_velocity_m_s",
-            "friction_smoothing_m_s",
-            "position_range_m",
-            "pressure_range_pa",
-        ):
-            checks.positive(p + name, getattr(self, name))
-        for name in (
-            "coulomb_friction_n",
-            "static_friction_n",
-            "load_amplitude_n",
-            "load_frequency_hz",
-            "position_noise_m",
-            "pressure_noise_pa",
-        ):
-            checks.non_negative(p + name, getattr(self, name))
-        for name in ("initial_position_m", "load_force_n", "stroke_min_m", "stroke_max_m"):
-            checks.finite(p + name, getattr(self, name))
-        for name in ("spool_dynamics", "friction", "load", "end_stops"):
-            if not isinstance(getattr(self, name), bool):
-                raise ParameterError(p + name, getattr(self, name), "must be true or false")
-        checks.one_of(p + "hydraulic_model", self.hydraulic_model, HYDRAULIC_MODELS)
-        checks.integer_at_least(p + "substeps", self.substeps, 1)
-        checks.integer_at_least(p + "noise_seed", self.noise_seed, 0)
-        if self.adc_bits != 0:
-            checks.integer_at_least(p + "adc_bits", self.adc_bits, 8)
         if self.stroke_min_m >= self.stroke_max_m:
             raise ParameterError(
                 p + "stroke_min_m",

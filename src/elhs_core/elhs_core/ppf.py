@@ -8,10 +8,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
-from elhs_core import checks
+from elhs_core import schema
 from elhs_core.errors import ParameterError
+from elhs_core.schema import param
 
 __all__ = ["PpfParams", "PrescribedPerformance", "Transformed"]
 
@@ -20,23 +21,25 @@ __all__ = ["PpfParams", "PrescribedPerformance", "Transformed"]
 class PpfParams:
     """PPF of section IV (all lengths in metres)."""
 
-    rho0_m: float = (4.0 * math.pi + 1.5) * 1e-3
-    rho_inf_m: float = 1.5e-3
-    rate_1_s: float = 2.0
-    zeta_u: float = 1.0
-    zeta_d: float = 1.0
-    boundary_margin: float = 1e-6
+    SECTION: ClassVar[str] = "ppf"
+
+    rho0_m: float = param(
+        (4.0 * math.pi + 1.5) * 1e-3, "funnel width rho(0) (eq. 22)", "m", gt=0, runtime=True
+    )
+    rho_inf_m: float = param(1.5e-3, "final funnel width rho_inf (eq. 22)", "m", gt=0, runtime=True)
+    rate_1_s: float = param(2.0, "funnel decay rate l (eq. 22)", "1/s", gt=0, runtime=True)
+    zeta_u: float = param(1.0, "upper bound factor zeta_u (eq. 23)", gt=0, runtime=True)
+    zeta_d: float = param(1.0, "lower bound factor zeta_d (eq. 23)", gt=0, runtime=True)
+    boundary_margin: float = param(
+        1e-6,
+        "guard of eq. 25: xi is kept this far inside its bounds",
+        ge=1e-12,
+        le=0.1,
+        runtime=True,
+    )
 
     def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self) -> None:
-        checks.positive("ppf.rho0_m", self.rho0_m)
-        checks.positive("ppf.rho_inf_m", self.rho_inf_m)
-        checks.positive("ppf.rate_1_s", self.rate_1_s)
-        checks.positive("ppf.zeta_u", self.zeta_u)
-        checks.positive("ppf.zeta_d", self.zeta_d)
-        checks.in_range("ppf.boundary_margin", self.boundary_margin, 1e-12, 0.1)
+        schema.validate(self)
         if self.rho0_m <= self.rho_inf_m:
             raise ParameterError(
                 "ppf.rho0_m", self.rho0_m, f"must be > ppf.rho_inf_m ({self.rho_inf_m})"

@@ -20,6 +20,7 @@ from elhs_core.metrics import TrackingMetrics, compute_metrics
 from elhs_core.observer import EdoState
 from elhs_core.params import SuiteParams
 from elhs_core.plant import FLAG_END_STOP
+from elhs_core.valve_side import SAFE_COMMAND_V
 
 __all__ = ["CHANNELS", "RunResult", "run_closed_loop"]
 
@@ -79,7 +80,7 @@ def run_closed_loop(
     n = round(params.loop.duration_s * params.loop.rate_hz)
     rows: list[tuple[float, ...]] = []
     append = rows.append
-    u_prev = params.controller.safe_command_v
+    u_prev = SAFE_COMMAND_V
     report_every = max(1, n // 20)
     start = time.perf_counter()
     for k in range(n):

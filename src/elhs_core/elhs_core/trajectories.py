@@ -52,9 +52,11 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from typing import ClassVar
 
-from elhs_core import checks
+from elhs_core import schema
 from elhs_core.errors import ParameterError
+from elhs_core.schema import param
 
 __all__ = [
     "TRAJECTORY_NAMES",
@@ -97,51 +99,42 @@ class TrajectoryParams:
         value_m: constant value.
     """
 
-    name: str
-    amplitude_m: float = 0.020
-    offset_m: float = 0.0
-    period_s: float = 4.0
-    duty: float = 0.5
-    transition_s: float = 0.0
-    frequency_hz: float = 0.25
-    eq38_frequency_hz: float = 0.5
-    chirp_f0_hz: float = 0.5
-    chirp_f1_hz: float = 1.0
-    chirp_duration_s: float = 10.0
-    pulse_start_s: float = 1.0
-    pulse_width_s: float = 4.0
-    value_m: float = 0.0
+    SECTION: ClassVar[str] = "trajectory"
+
+    name: str = param(
+        "sine",
+        "reference shape (module elhs_core.trajectories)",
+        choices=TRAJECTORY_NAMES,
+        runtime=True,
+    )
+    amplitude_m: float = param(0.020, "peak-to-peak amplitude; negative flips", "m", runtime=True)
+    offset_m: float = param(0.0, "level the trajectory starts from", "m", runtime=True)
+    period_s: float = param(4.0, "square: period", "s", gt=0, runtime=True)
+    duty: float = param(0.5, "square: fraction of the period spent high", gt=0, lt=1, runtime=True)
+    transition_s: float = param(
+        0.0, "square/pulse: duration of each jump (0: ideal jump)", "s", ge=0, runtime=True
+    )
+    frequency_hz: float = param(0.25, "sine frequency (0.25 Hz: eq. 37)", "Hz", gt=0, runtime=True)
+    eq38_frequency_hz: float = param(
+        0.5, "frequency of the cosine of eq. 38", "Hz", gt=0, runtime=True
+    )
+    chirp_f0_hz: float = param(0.5, "chirp start frequency", "Hz", gt=0, runtime=True)
+    chirp_f1_hz: float = param(1.0, "chirp end frequency, >= chirp_f0_hz", "Hz", gt=0, runtime=True)
+    chirp_duration_s: float = param(10.0, "duration of the chirp sweep", "s", gt=0, runtime=True)
+    pulse_start_s: float = param(1.0, "pulse: rise instant", "s", ge=0, runtime=True)
+    pulse_width_s: float = param(4.0, "pulse: duration", "s", gt=0, runtime=True)
+    value_m: float = param(0.0, "constant: the value", "m", runtime=True)
 
     def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self) -> None:
-        """Raise :class:`ParameterError` naming ``trajectory.<field>`` on a bad value.
-
-        Every field is range-checked whatever the shape; the limits on
-        ``transition_s`` that depend on other fields apply to ``square`` and
-        ``pulse`` only.
-        """
-        checks.one_of("trajectory.name", self.name, TRAJECTORY_NAMES)
-        checks.finite("trajectory.amplitude_m", self.amplitude_m)
-        checks.finite("trajectory.offset_m", self.offset_m)
-        period = checks.positive("trajectory.period_s", self.period_s)
-        duty = checks.finite("trajectory.duty", self.duty)
-        if not 0.0 < duty < 1.0:
-            raise ParameterError("trajectory.duty", self.duty, "must be in (0, 1)")
-        transition = checks.non_negative("trajectory.transition_s", self.transition_s)
-        checks.positive("trajectory.frequency_hz", self.frequency_hz)
-        checks.positive("trajectory.eq38_frequency_hz", self.eq38_frequency_hz)
-        f0 = checks.positive("trajectory.chirp_f0_hz", self.chirp_f0_hz)
-        f1 = checks.positive("trajectory.chirp_f1_hz", self.chirp_f1_hz)
+        """The declarations' checks, then the limits on ``transition_s`` that depend on
+        other fields (square and pulse only)."""
+        schema.validate(self)
+        period, duty, transition = self.period_s, self.duty, self.transition_s
+        f0, f1, width = self.chirp_f0_hz, self.chirp_f1_hz, self.pulse_width_s
         if f1 < f0:
             raise ParameterError(
                 "trajectory.chirp_f1_hz", self.chirp_f1_hz, f"must be >= chirp_f0_hz ({f0})"
             )
-        checks.positive("trajectory.chirp_duration_s", self.chirp_duration_s)
-        checks.non_negative("trajectory.pulse_start_s", self.pulse_start_s)
-        width = checks.positive("trajectory.pulse_width_s", self.pulse_width_s)
-        checks.finite("trajectory.value_m", self.value_m)
         if self.name == "square":
             limit = min(duty, 1.0 - duty) * period
             if transition > limit:
@@ -191,7 +184,6 @@ class Trajectory(ABC):
     __slots__ = ("params",)
 
     def __init__(self, params: TrajectoryParams) -> None:
-        params.validate()
         self.params = params
 
     @abstractmethod
@@ -418,5 +410,4 @@ _CLASSES: dict[str, type[Trajectory]] = {
 
 def make_trajectory(params: TrajectoryParams) -> Trajectory:
     """Build the trajectory named by ``params.name``."""
-    params.validate()
     return _CLASSES[params.name](params)

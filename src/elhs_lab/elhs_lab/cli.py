@@ -18,7 +18,13 @@ from typing import Any
 import yaml
 
 from elhs_core.errors import ParameterError
-from elhs_core.paramfile import load_params_file, parse_set, render_config
+from elhs_core.paramfile import (
+    load_params_file,
+    parse_set,
+    render_config,
+    render_nodes_config,
+    render_reference,
+)
 from elhs_core.params import CONTROLLER_NAMES, PRESETS, SuiteParams, from_mapping, to_mapping
 from elhs_core.trajectories import TRAJECTORY_NAMES
 
@@ -94,7 +100,12 @@ def cmd_sim(args: argparse.Namespace) -> int:
 
 
 def cmd_config(args: argparse.Namespace) -> int:
-    text = render_config(args.preset or "bench")
+    if args.nodes:
+        text = render_nodes_config()
+    elif args.reference:
+        text = render_reference()
+    else:
+        text = render_config(args.preset or "bench")
     if args.out:
         Path(args.out).write_text(text)
     else:
@@ -172,6 +183,8 @@ def make_parser() -> argparse.ArgumentParser:
     sim.set_defaults(func=cmd_sim)
     cfg = sub.add_parser("config", help="print a preset's complete ROS parameter file")
     cfg.add_argument("--preset", choices=PRESETS)
+    cfg.add_argument("--nodes", action="store_true", help="config/nodes.yaml instead")
+    cfg.add_argument("--reference", action="store_true", help="docs/parameters.md instead")
     cfg.add_argument("--out", help="write to this file instead of standard output")
     cfg.set_defaults(func=cmd_config)
     tun = sub.add_parser("tune", help="tune the compared controllers (same method and budget)")

@@ -12,6 +12,8 @@ uint32 FLAG_SENSOR_FAULT=32         # a sensor or the acquisition reported a fau
 uint32 FLAG_SAFE_COMMAND_ACTIVE=64  # plant/valve is holding the safe command
 uint32 FLAG_COMMAND_INVALID=128     # last command received was NaN/Inf/out of range
 uint32 FLAG_COMMAND_TIMEOUT=256     # no valid command arrived within the timeout
+uint32 FLAG_COMMAND_REFUSED=512     # since the last sample a command was refused (future or old
+                                    # sample, or a foreign publisher on `command`)
 
 std_msgs/Header header      # stamp: time of sampling; frame_id: sensor frame
 uint64 seq                  # sample sequence number (-), increases by one per sample
@@ -19,4 +21,6 @@ float64 position_m          # piston position (m)
 float64 p1_pa               # pressure in chamber 1 (Pa)
 float64 p2_pa               # pressure in chamber 2 (Pa)
 float64 supply_pressure_pa  # supply pressure (Pa); NaN when not measured
+float64 valve_command_v     # command the valve side applied over the period that ended at this
+                            # sample (V): the safe command when FLAG_SAFE_COMMAND_ACTIVE
 uint32 flags                # bitwise OR of the FLAG_* constants above

@@ -18,15 +18,22 @@ arrived, off the state -> command path). Ticks whose command was not computed fr
 the previous sample are counted (``stale_command_steps``). A command older than
 ``plant_sim.command_timeout_s``, or none, gives the safe command.
 
-In both modes a command that is NaN, Inf or beyond +-plant.rated_voltage_v is
-replaced by the safe command (0 V, spool centred) and flagged FLAG_COMMAND_INVALID;
-the sample after a safe step carries FLAG_SAFE_COMMAND_ACTIVE (and FLAG_COMMAND_TIMEOUT
-after a timeout), so the EDO knows which command the valve really had.
+The valve side's rules are :class:`elhs_core.valve_side.ValveSide`'s, the same the
+CAN bridge and its emulator use: a command that is NaN, Inf or beyond
++-plant.rated_voltage_v gives the safe command (0 V, spool centred) with
+FLAG_COMMAND_INVALID; a command for a sample not yet published or older than
+``seq_window`` samples is refused (FLAG_COMMAND_REFUSED) and never replaces the one
+held, so one bogus message cannot lock the loop out. Only ``command_source`` (the
+controller the bring-up names) may publish on ``command``: while another publisher is
+matched there, every step applies the safe command with FLAG_COMMAND_REFUSED and the
+node reports the intruder on /diagnostics as an error. Each sample carries in
+``valve_command_v`` what the valve applied over the period that ended at it, and
+FLAG_SAFE_COMMAND_ACTIVE when that was the safe command, so the EDO uses exactly
+what the valve had.
 """
 
 from __future__ import annotations
 
-import math
 import time
 from typing import Any
 
@@ -34,53 +41,21 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from elhs_core.assembly import make_plant
+from elhs_core.node_params import PlantSimParams
+from elhs_core.valve_side import FLAG_COMMAND_REFUSED, SAFE_COMMAND_V, Applied, ValveSide
 from elhs_msgs.msg import CylinderState, PlantGroundTruth, ValveCommand
 from elhs_ros import topics
 from elhs_ros.convert import fill_state, fill_truth, set_stamp
 from elhs_ros.node import OK, WARN, ElhsNode, spin_nodes
-from elhs_ros.parameters import NodeParam
 
-__all__ = ["SAFE_COMMAND_V", "PlantSimNode", "main"]
-
-SAFE_COMMAND_V = 0.0  # what the valve amplifier applies without a valid signal
-
-NODE_PARAMS = (
-    NodeParam(
-        "plant_sim.command_timeout_s",
-        0.05,
-        "real time: a command older than this (s, wall time) gives the safe command",
-        1e-4,
-        10.0,
-    ),
-    NodeParam(
-        "plant_sim.lockstep_timeout_s",
-        2.0,
-        "lockstep: wall time (s) to wait for the command of the current sample",
-        1e-3,
-        60.0,
-    ),
-    NodeParam("plant_sim.steps", 0, "samples to run (0: loop.duration_s * loop.rate_hz)", 0),
-    NodeParam(
-        "plant_sim.autostart",
-        True,
-        "start stepping once every endpoint is matched (false: wait for ~/start)",
-    ),
-    NodeParam(
-        "plant_sim.autostart_delay_s", 1.0, "autostart: wait this long after matching (s)", 0.0
-    ),
-    NodeParam("plant_sim.publish_truth", True, "publish the ground truth on `truth`"),
-    NodeParam(
-        "plant_sim.record_latency",
-        True,
-        "real time: keep every state->command latency for the stats file",
-    ),
-)
+__all__ = ["PlantSimNode", "main"]
 
 
 class PlantSimNode(ElhsNode):
     def __init__(self) -> None:
-        super().__init__("plant_sim", ("loop", "model", "plant"), (), NODE_PARAMS)
+        super().__init__("plant_sim", ("loop", "model", "plant"), (), (PlantSimParams,))
         p = self.cfg.params
+        ps: PlantSimParams = self.cfg.section(PlantSimParams)
         warm = make_plant(p)  # load the compiled kernel now, not in the first period
         warm.measure()
         warm.truth()
@@ -88,20 +63,25 @@ class PlantSimNode(ElhsNode):
         self.plant = make_plant(p)
         self.dt_s = p.loop.period_s
         self.period_ns = round(1e9 / p.loop.rate_hz)
-        steps = int(self.cfg.value("plant_sim.steps"))
-        self.n_steps = steps if steps > 0 else round(p.loop.duration_s * p.loop.rate_hz)
-        self.rated_v = p.plant.rated_voltage_v
-        self.command_timeout_s = float(self.cfg.value("plant_sim.command_timeout_s"))
-        self.lockstep_timeout_s = float(self.cfg.value("plant_sim.lockstep_timeout_s"))
-        self.publish_truth = bool(self.cfg.value("plant_sim.publish_truth"))
-        self.record_latency = bool(self.cfg.value("plant_sim.record_latency"))
+        self.n_steps = ps.steps if ps.steps > 0 else round(p.loop.duration_s * p.loop.rate_hz)
+        self.valve = ValveSide(
+            p.plant.rated_voltage_v, ps.command_timeout_s, self.common.seq_window
+        )
+        self.counters = self.valve.counters  # one set of counters, on /diagnostics
+        self.lockstep_timeout_s = ps.lockstep_timeout_s
+        self.publish_truth = ps.publish_truth
+        self.record_latency = ps.record_latency
+        self.autostart_delay_s = ps.autostart_delay_s
         self.lockstep = self.mode == "lockstep"
         self.state_pub = self.stream_publisher(CylinderState, topics.STATE)
         self.truth_pub = self.stream_publisher(PlantGroundTruth, topics.TRUTH, required=False)
         self.clock_pub = (
             self.stream_publisher(Clock, topics.CLOCK, required=False) if self.lockstep else None
         )
-        self.control_subscription(ValveCommand, topics.COMMAND, self._on_command)
+        self.control_subscription(
+            ValveCommand, topics.COMMAND, self._on_command, source=self.common.command_source
+        )
+        self._cmd_guard = self.source_guards[-1]
         self.create_service(Trigger, "~/start", self._on_start)
         self._state = CylinderState()
         self._truth = PlantGroundTruth()
@@ -114,26 +94,14 @@ class PlantSimNode(ElhsNode):
         self._next_tick = 0.0
         self._last_tick = 0.0
         self._autostart_at: float | None = None
-        self._autostart = bool(self.cfg.value("plant_sim.autostart"))
-        self._extra_flags = 0  # flags for the next sample (what the last step applied)
-        # latest valid command: voltage, state_seq, monotonic receipt time
-        self._cmd: tuple[float, int, float] | None = None
-        self._pending_u: float | None = None  # lockstep: the command of sample k
+        self._autostart = ps.autostart
+        # what the last step applied: it goes out with the next sample
+        self._applied = Applied(SAFE_COMMAND_V, 0, False)
         self.latencies_us: list[float] = []  # every command of a published sample
         self._sent_at: dict[int, float] = {}  # real time: publication time per seq
         self.periods_us: list[float] = []
         self.t_start = 0.0
         self.t_end = 0.0
-        for name in (
-            "steps",
-            "fresh_command_steps",
-            "stale_command_steps",
-            "safe_command_steps",
-            "timeout_steps",
-            "invalid_commands",
-            "ignored_commands",
-        ):
-            self.counters[name] = 0
         self.health = "waiting for start"
 
     # -- start ----------------------------------------------------------------------
@@ -168,12 +136,14 @@ class PlantSimNode(ElhsNode):
         plant = self.plant
         y = plant.measure()
         stamp = y.seq * self.period_ns
-        fill_state(self._state, y, stamp, self._extra_flags)
+        applied = self._applied
+        fill_state(self._state, y, stamp, applied.flags, applied.voltage_v)
         if self.clock_pub is not None:
             set_stamp(self._clock_msg.clock, stamp)
             self.send(self.clock_pub, self._clock_msg)
         self.send(self.state_pub, self._state)
         self.k = y.seq
+        self.valve.published(y.seq)
         self._published_at = time.monotonic()
         if not self.lockstep and self.record_latency:
             self._sent_at[y.seq] = self._published_at
@@ -185,21 +155,9 @@ class PlantSimNode(ElhsNode):
             else:  # off the state -> command path: sent once the command is in
                 self._truth_due = True
 
-    def _checked(self, u: float) -> tuple[float, int]:
-        """The command the valve applies and the flags it earns."""
-        if not math.isfinite(u) or abs(u) > self.rated_v:
-            self.counters["invalid_commands"] += 1
-            return SAFE_COMMAND_V, (
-                CylinderState.FLAG_COMMAND_INVALID | CylinderState.FLAG_SAFE_COMMAND_ACTIVE
-            )
-        return u, 0
-
-    def _step(self, u: float, flags: int, now: float) -> None:
-        if flags & CylinderState.FLAG_SAFE_COMMAND_ACTIVE:
-            self.counters["safe_command_steps"] += 1
-        self.plant.step(u)
-        self.counters["steps"] += 1
-        self._extra_flags = flags
+    def _step(self, applied: Applied, now: float) -> None:
+        self.plant.step(applied.voltage_v)
+        self._applied = applied
         if self.plant.seq >= self.n_steps:
             self.running = False
             self.done = True
@@ -210,50 +168,38 @@ class PlantSimNode(ElhsNode):
             return
         self._publish_sample(now)
 
-    def _on_command(self, msg: ValveCommand) -> None:
+    def _intruded(self) -> bool:
+        return bool(self._cmd_guard.present)
+
+    def _on_command(self, msg: ValveCommand, trusted: bool) -> None:
         now = time.monotonic()
         if not self.running:
             self.count("commands_outside_run")
             return
         seq = msg.state_seq
+        taken = self.valve.offer(msg.voltage_v, seq, now, authorised=trusted)
         if self.lockstep:
-            if seq != self.k:
-                self.counters["ignored_commands"] += 1
-                return
-            u, flags = self._checked(msg.voltage_v)
-            self.counters["fresh_command_steps"] += 1
-            self._step(u, flags, now)
+            if not trusted and seq == self.k:  # answer the sample, safely
+                self._step(self.valve.safe_step(FLAG_COMMAND_REFUSED), now)
+            elif taken and self.valve.held_seq() == self.k:
+                self._step(self.valve.step(now), now)
             return
-        if self._cmd is not None and seq < self._cmd[1]:
-            self.counters["ignored_commands"] += 1  # older than the one held
-            return
-        if self.record_latency:
+        if taken and self.record_latency:
             sent = self._sent_at.get(seq)
             if sent is not None:
                 self.latencies_us.append((now - sent) * 1e6)
-        self._cmd = (msg.voltage_v, seq, now)
-        if seq == self.k:
+        if taken and seq == self.k:
             self._flush_truth()
 
     def _tick(self, now: float) -> None:
         """Real time: one period elapsed; step with the latest command (ZOH)."""
         self.periods_us.append((now - self._last_tick) * 1e6)
         self._last_tick = now
-        cmd = self._cmd
-        if cmd is None or now - cmd[2] > self.command_timeout_s:
-            u, flags = (
-                SAFE_COMMAND_V,
-                (CylinderState.FLAG_COMMAND_TIMEOUT | CylinderState.FLAG_SAFE_COMMAND_ACTIVE),
-            )
-            self.counters["timeout_steps"] += 1
-            self.counters["stale_command_steps"] += 1
+        if self._intruded():
+            applied = self.valve.safe_step(FLAG_COMMAND_REFUSED)
         else:
-            u, flags = self._checked(cmd[0])
-            if cmd[1] == self.k:
-                self.counters["fresh_command_steps"] += 1
-            else:
-                self.counters["stale_command_steps"] += 1
-        self._step(u, flags, now)
+            applied = self.valve.step(now)
+        self._step(applied, now)
 
     # -- loop hooks -----------------------------------------------------------------
     def next_wake(self, now: float) -> float:
@@ -271,14 +217,9 @@ class PlantSimNode(ElhsNode):
         if self.running:
             if self.lockstep:
                 if now - self._published_at > self.lockstep_timeout_s:
-                    self.counters["timeout_steps"] += 1
                     self.level = WARN
                     self.health = "command timeout: safe command applied"
-                    self._step(
-                        SAFE_COMMAND_V,
-                        CylinderState.FLAG_COMMAND_TIMEOUT | CylinderState.FLAG_SAFE_COMMAND_ACTIVE,
-                        now,
-                    )
+                    self._step(self.valve.timeout_step(), now)
             elif now >= self._next_tick:
                 self._next_tick += self.dt_s
                 self._tick(now)
@@ -287,7 +228,7 @@ class PlantSimNode(ElhsNode):
                     self._next_tick = now + self.dt_s
         elif self._autostart and not self.done:
             if self._autostart_at is None and self.ready():
-                self._autostart_at = now + float(self.cfg.value("plant_sim.autostart_delay_s"))
+                self._autostart_at = now + self.autostart_delay_s
             if self._autostart_at is not None and now >= self._autostart_at:
                 self._autostart = False
                 self.start()
@@ -295,9 +236,11 @@ class PlantSimNode(ElhsNode):
 
     def diagnostic_values(self) -> dict[str, Any]:
         out: dict[str, Any] = {"seq": self.k, "running": self.running, "done": self.done}
-        if self.done and self.counters["timeout_steps"] == 0:
+        c = self.counters
+        if self.done and c["timeout_steps"] == 0:
             self.level = OK
-        if self.counters["invalid_commands"] and self.level == OK:
+        refused = c["invalid_commands"] + c["future_commands"] + c["old_commands"]
+        if (refused or c["foreign_commands"]) and self.level == OK:
             self.level = WARN
         return out
 
@@ -305,6 +248,9 @@ class PlantSimNode(ElhsNode):
         out = super().stats()
         out["n_steps"] = self.n_steps
         out["wall_time_s"] = (self.t_end or time.monotonic()) - self.t_start if self.t_start else 0
+        out["foreign_publishers"] = {
+            g.topic: sorted(g.foreign) for g in self.source_guards if g.foreign
+        }
         if not self.lockstep:
             out["latencies_us"] = self.latencies_us
             out["periods_us"] = self.periods_us

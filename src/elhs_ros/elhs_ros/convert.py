@@ -49,8 +49,12 @@ def stamp_ns(stamp: Time) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
-def fill_state(msg: CylinderState, y: Measurement, stamp_ns_: int, extra_flags: int) -> None:
+def fill_state(
+    msg: CylinderState, y: Measurement, stamp_ns_: int, extra_flags: int, valve_command_v: float
+) -> None:
+    """``valve_command_v``: what the valve side applied over the period ending at this sample."""
     set_stamp(msg.header.stamp, stamp_ns_)
+    msg.valve_command_v = valve_command_v
     msg.seq = y.seq
     msg.position_m = y.position_m
     msg.p1_pa = y.p1_pa

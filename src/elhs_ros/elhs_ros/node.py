@@ -38,29 +38,16 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 
 from elhs_core.errors import ParameterError
+from elhs_core.node_params import CommonNodeParams
 from elhs_ros import topics
-from elhs_ros.parameters import NodeParam, SuiteParameters
+from elhs_ros.parameters import SuiteParameters
+from elhs_ros.sources import SourceGuard
 
-__all__ = ["MODES", "ElhsNode", "spin_nodes"]
-
-MODES = ("lockstep", "realtime")
-
-COMMON_PARAMS = (
-    NodeParam(
-        "mode",
-        "lockstep",
-        "lockstep: the plant steps only on the command of its last state; "
-        "realtime: wall-clock rate, zero-order hold of the latest command",
-        choices=MODES,
-    ),
-    NodeParam("stats_file", "", "JSON file written at exit: messages sent per topic, counters"),
-    NodeParam(
-        "diagnostics_period_s", 1.0, "period of the /diagnostics status (s)", 0.01, 60.0, None
-    ),
-)
+__all__ = ["ElhsNode", "spin_nodes"]
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
@@ -84,15 +71,19 @@ class ElhsNode(Node):
         name: str,
         sections: Sequence[str],
         tunable: Sequence[str] = (),
-        node_params: Sequence[NodeParam] = (),
+        node_classes: Sequence[type] = (),
         namespace: str = topics.DEFAULT_NAMESPACE,
     ) -> None:
-        super().__init__(name, namespace=namespace)
-        self.cfg = SuiteParameters(self, sections, tunable, (*COMMON_PARAMS, *node_params))
-        self.mode: str = self.cfg.value("mode")
+        super().__init__(
+            name, namespace=namespace, automatically_declare_parameters_from_overrides=True
+        )
+        self.cfg = SuiteParameters(self, sections, tunable, node_classes)
+        self.common: CommonNodeParams = self.cfg.section(CommonNodeParams)
+        self.mode: str = self.common.mode
         self.sent: dict[str, int] = {}
         self.counters: dict[str, int] = {}
         self.required: list[Any] = []
+        self.source_guards: list[SourceGuard] = []
         self.stream_pubs: list[Any] = []
         self.level = OK
         self.health = "starting"
@@ -114,12 +105,53 @@ class ElhsNode(Node):
         return pub
 
     def control_subscription(
-        self, msg_type: Any, topic: str, callback: Callable[[Any], None], required: bool = True
+        self,
+        msg_type: Any,
+        topic: str,
+        callback: Callable[[Any, bool], None],
+        required: bool = True,
+        source: str | None = None,
     ) -> Any:
-        sub = self.create_subscription(msg_type, topic, callback, topics.control_reader_qos())
+        """Subscribe to a control stream; ``callback(msg, trusted)``.
+
+        The bytes are decoded here, so a message that cannot be decoded is counted
+        (``undecodable <topic>`` on /diagnostics) and dropped instead of reaching
+        the executor. With ``source`` (a node name in this namespace), ``trusted``
+        says whether that node is the only publisher on the topic
+        (:class:`elhs_ros.sources.SourceGuard`); without, it is always True.
+        """
+        guard: SourceGuard | None = None
+        key = f"undecodable {topic}"
+
+        def on_bytes(data: bytes) -> None:
+            trusted = guard.trusted() if guard is not None else True
+            try:
+                msg = deserialize_message(data, msg_type)
+            except Exception:  # any decoding failure of foreign bytes
+                self.count(key)
+                return
+            callback(msg, trusted)
+
+        sub = self.create_subscription(
+            msg_type, topic, on_bytes, topics.control_reader_qos(), raw=True
+        )
+        if source is not None:
+            guard = SourceGuard(self, sub, self.resolve_source(source))
+            self.source_guards.append(guard)
         if required:
             self.required.append(sub)
         return sub
+
+    def resolve_source(self, name: str) -> str:
+        """A source node name as a fully qualified name (relative: in this namespace)."""
+        if name.startswith("/"):
+            return name
+        ns = self.get_namespace().rstrip("/")
+        return f"{ns}/{name}"
+
+    def foreign_publishers(self) -> dict[str, list[str]]:
+        """Topic -> foreign publishers matched right now (empty when all is well)."""
+        return {g.topic: g.present for g in self.source_guards if g.present}
 
     def send(self, pub: Any, msg: Any) -> None:
         pub.publish(msg)
@@ -146,7 +178,7 @@ class ElhsNode(Node):
     def poll(self, now: float) -> None:
         if now >= self._next_diag:
             self.publish_diagnostics()
-            self._next_diag = now + float(self.cfg.value("diagnostics_period_s"))
+            self._next_diag = now + float(self.common.diagnostics_period_s)
         elif not self._was_ready and self.ready():
             self.publish_diagnostics()  # tell the orchestrator at once
 
@@ -181,6 +213,16 @@ class ElhsNode(Node):
             {f"subscribers {p.topic_name}": p.get_subscription_count() for p in self.stream_pubs}
         )
         values.update(self.counters)
+        for guard in self.source_guards:
+            guard.refresh()
+            if guard.foreign:
+                values[f"foreign publishers {guard.topic}"] = ",".join(sorted(guard.foreign))
+                values[f"untrusted messages {guard.topic}"] = guard.untrusted_messages
+                if guard.present:
+                    status.level = ERROR
+                    status.message = (
+                        f"foreign publisher on {guard.topic}: {', '.join(guard.present)}"
+                    )
         values.update(self.diagnostic_values())
         status.values = [KeyValue(key=str(k), value=_text(v)) for k, v in values.items()]
         msg = self._diag_msg
@@ -271,7 +313,7 @@ def spin_nodes(make_nodes: Callable[[], list[ElhsNode]], argv: Sequence[str] | N
         for node in nodes:
             node.counters["gc_cycles_at_exit"] = cycles
         for node in nodes:
-            path = node.cfg.value("stats_file")
+            path = node.common.stats_file
             if path:
                 stats = node.stats()
                 target = Path(path)

@@ -1,94 +1,150 @@
-"""ROS parameters of a node, declared from the elhs_core schema and validated by it.
+"""ROS parameters of a node, declared from the one schema of the suite (elhs_core.schema).
 
 Each node declares the core sections it uses (``loop``, ``model``, ...) with one ROS
 parameter per leaf, named as :func:`elhs_core.params.flatten` names them
-(``controller.pid.kp``), plus ``preset``. The defaults are those of the preset the
-parameter overrides name, so ``preset: paper`` alone gives the paper values.
-Validation is the core's: :func:`elhs_core.params.from_mapping` at start-up (a bad
-value raises :class:`elhs_core.errors.ParameterError`, whose one-line message names
-the parameter; ``main`` prints it and exits 2) and in the node's
-``on_set_parameters`` callback for runtime changes (refused with that message as the
-reason, the node keeps running). Types are checked by the core too (descriptors use
-dynamic typing), so ``1`` is accepted for a float as the core accepts it.
+(``controller.pid.kp``), plus ``preset`` and its node parameters
+(:mod:`elhs_core.node_params`). Each descriptor carries what the declaration says:
+the description with its unit, the allowed values (``additional_constraints``), the
+range (``FloatingPointRange``/``IntegerRange``), the type (enforced: no dynamic
+typing) and ``read_only`` (everything is read-only but what the declaration marks
+``runtime`` in a section the node takes changes of). ``ros2 param describe`` on a
+running node tells a user everything.
 
-Node-specific parameters (``mode``, ``plant_sim.command_timeout_s``...) are declared
-with :class:`NodeParam`, checked the same way (one-line :class:`ParameterError`).
+Start-up: the node is created with ``automatically_declare_parameters_from_overrides``
+so that the overrides it was given (YAML files, ``-p``) are readable through the public
+API. Each override is then checked by the core schema (an unknown name is refused with
+the closest valid one, a bad value with what is allowed: one-line
+:class:`~elhs_core.errors.ParameterError`; ``main`` prints it and exits 2), undeclared,
+and declared again with its typed descriptor and the validated value (an integer
+given for a float becomes a float, as in the core). Parameters of sections this node
+does not use (``/**`` gives every node every parameter) are checked and dropped.
+
+Runtime changes (set_parameters) are validated by the same schema in the
+``on_set_parameters`` callback and refused with that message as the reason; the node
+keeps running.
 """
 
 from __future__ import annotations
 
 import array
+import dataclasses
+import math
+import typing
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass
 from typing import Any
 
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from elhs_core import schema
 from elhs_core.errors import ParameterError
-from elhs_core.params import SuiteParams, flatten, from_mapping, preset, to_mapping
+from elhs_core.node_params import CommonNodeParams, node_defaults, node_section
+from elhs_core.params import (
+    SuiteParams,
+    flatten,
+    from_mapping,
+    preset,
+    to_mapping,
+    unknown_hint,
+)
 
-__all__ = ["NodeParam", "SuiteParameters", "plain_value"]
+__all__ = ["SuiteParameters", "descriptor", "leaf_specs", "plain_value"]
+
+# Parameters rclpy declares itself on every node.
+_RCLPY_OWN = ("use_sim_time", "start_type_description_service")
+
+_PRESET_SPEC = schema.Spec("parameter preset of elhs_core: the defaults of every section")
 
 
 def plain_value(value: Any) -> Any:
-    """A ROS parameter value as the core expects it (arrays as lists)."""
-    if isinstance(value, (array.array, tuple)):
-        return list(value)
+    """A ROS parameter value as the core expects it (arrays as tuples)."""
+    if isinstance(value, (array.array, list)):
+        return tuple(value)
     if hasattr(value, "tolist"):  # numpy arrays from some rclpy versions
-        return value.tolist()
+        return tuple(value.tolist())
     return value
 
 
-def _overrides(node: Node) -> dict[str, Any]:
-    """The parameter overrides the node was started with (YAML files, -p)."""
-    raw = getattr(node, "_parameter_overrides", {}) or {}
-    return {name: plain_value(p.value) for name, p in raw.items()}
+def _ros_value(value: Any) -> Any:
+    return list(value) if isinstance(value, tuple) else value
 
 
-@dataclass(frozen=True)
-class NodeParam:
-    """A node-specific parameter: default, description and the allowed values."""
+def leaf_specs(cls: type, prefix: str) -> dict[str, tuple[Any, schema.Spec]]:
+    """Full name -> (annotation, spec) of every leaf of a params dataclass tree."""
+    out: dict[str, tuple[Any, schema.Spec]] = {}
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        annotation = hints[f.name]
+        name = f"{prefix}{f.name}"
+        if dataclasses.is_dataclass(annotation):
+            out.update(leaf_specs(annotation, name + "."))  # type: ignore[arg-type]
+            continue
+        spec = schema.spec_of(f)
+        if spec is not None:
+            out[name] = (annotation, spec)
+    return out
 
-    name: str
-    default: Any
-    description: str
-    minimum: float | None = None
-    maximum: float | None = None
-    choices: tuple[str, ...] | None = None
-    read_only: bool = True
 
-    def check(self, value: Any) -> Any:
-        d = self.default
-        if isinstance(d, bool):
-            if not isinstance(value, bool):
-                raise ParameterError(self.name, value, "must be true or false")
-            return value
-        if isinstance(d, int):
-            if isinstance(value, bool) or not isinstance(value, int):
-                raise ParameterError(self.name, value, "must be an integer")
-        elif isinstance(d, float):
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ParameterError(self.name, value, "must be a number")
-            value = float(value)
-            if value != value or value in (float("inf"), float("-inf")):
-                raise ParameterError(self.name, value, "must be finite")
-        elif isinstance(d, str):
-            if not isinstance(value, str):
-                raise ParameterError(self.name, value, "must be a string")
-            if self.choices is not None and value not in self.choices:
-                raise ParameterError(self.name, value, "must be one of " + ", ".join(self.choices))
-            return value
-        if self.minimum is not None and value < self.minimum:
-            raise ParameterError(self.name, value, f"must be >= {self.minimum}")
-        if self.maximum is not None and value > self.maximum:
-            raise ParameterError(self.name, value, f"must be <= {self.maximum}")
-        return value
+def _all_core_specs() -> dict[str, tuple[Any, schema.Spec]]:
+    out: dict[str, tuple[Any, schema.Spec]] = {}
+    hints = typing.get_type_hints(SuiteParams)
+    for section in SuiteParams.SECTIONS:
+        out.update(leaf_specs(hints[section], section + "."))
+    return out
+
+
+_TYPES = {
+    bool: ParameterType.PARAMETER_BOOL,
+    int: ParameterType.PARAMETER_INTEGER,
+    float: ParameterType.PARAMETER_DOUBLE,
+    str: ParameterType.PARAMETER_STRING,
+}
+
+
+def descriptor(name: str, annotation: Any, spec: schema.Spec, read_only: bool) -> Any:
+    """The ROS descriptor of one declared parameter."""
+    d = ParameterDescriptor()
+    d.name = name
+    d.description = spec.description + (f" [{spec.unit}]" if spec.unit else "")
+    d.additional_constraints = spec.allowed() + (f" ({spec.unit})" if spec.unit else "")
+    d.read_only = read_only
+    d.dynamic_typing = False
+    if typing.get_origin(annotation) is tuple:
+        d.type = ParameterType.PARAMETER_DOUBLE_ARRAY
+        return d
+    d.type = _TYPES[annotation]
+    if spec.minimum is None and spec.maximum is None:
+        return d
+    if annotation is float:
+        lo = -math.inf if spec.minimum is None else float(spec.minimum)
+        hi = math.inf if spec.maximum is None else float(spec.maximum)
+        d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+    elif annotation is int:
+        lo_i = -(2**63) if spec.minimum is None else int(spec.minimum)
+        hi_i = 2**63 - 1 if spec.maximum is None else int(spec.maximum)
+        if spec.zero_or:
+            lo_i = 0
+        d.integer_range = [IntegerRange(from_value=lo_i, to_value=hi_i, step=1)]
+    return d
+
+
+def _node_specs(classes: Iterable[type]) -> dict[str, tuple[Any, schema.Spec]]:
+    out: dict[str, tuple[Any, schema.Spec]] = {}
+    for cls in classes:
+        prefix = getattr(cls, "SECTION", "")
+        out.update(leaf_specs(cls, f"{prefix}." if prefix else ""))
+    return out
 
 
 class SuiteParameters:
-    """The declared core sections of one node and its node-specific parameters.
+    """The declared core sections of one node and its node parameters.
 
     ``accept`` (optional) is called with the validated :class:`SuiteParams` of a
     runtime change and the changed names; it returns None to accept (and then
@@ -100,7 +156,7 @@ class SuiteParameters:
         node: Node,
         sections: Sequence[str],
         tunable: Iterable[str] = (),
-        node_params: Sequence[NodeParam] = (),
+        node_classes: Sequence[type] = (),
     ) -> None:
         self.node = node
         self.sections = tuple(sections)
@@ -108,64 +164,92 @@ class SuiteParameters:
         self.accept: Callable[[SuiteParams, set[str]], str | None] | None = None
         self.commit: Callable[[SuiteParams], None] | None = None
         self._pending: SuiteParams | None = None
-        overrides = _overrides(node)
-        preset_name = overrides.get("preset", "bench")
-        if not isinstance(preset_name, str):
-            raise ParameterError("preset", preset_name, "must be a string")
+        self.node_classes = (
+            CommonNodeParams,
+            *[c for c in node_classes if c is not CommonNodeParams],
+        )
+        overrides = self._take_overrides()
+        preset_name = overrides.pop("preset", "bench")
         base = preset(preset_name)  # refuses an unknown preset, naming it
+        core_specs = _all_core_specs()
+        node_names = set(node_defaults())
+        known = set(core_specs) | node_names
+        for key, value in overrides.items():
+            if key not in known:
+                raise ParameterError(key, value, unknown_hint(key, sorted(known)))
+        # the core: every section is checked (a bad value anywhere is a bad file),
+        # this node declares the sections it uses
+        self.params = from_mapping(
+            {"preset": preset_name, **{k: v for k, v in overrides.items() if k in core_specs}}
+        )
+        self._core_specs = {
+            k: v for k, v in core_specs.items() if k.split(".", 1)[0] in self.sections
+        }
         node.declare_parameter(
             "preset",
             preset_name,
-            ParameterDescriptor(
-                description="parameter preset of elhs_core (defaults of every section)",
-                read_only=True,
-            ),
+            descriptor("preset", str, _PRESET_SPEC, True),
+            ignore_override=True,
         )
-        defaults = flatten(to_mapping(base))
-        self.names = [n for n in defaults if n.split(".", 1)[0] in self.sections]
-        for key, value in overrides.items():
-            section = key.split(".", 1)[0]
-            if section in self.sections and key not in defaults:
-                # the core refuses unknown names; so do the nodes (rclpy would ignore them)
-                from_mapping({"preset": preset_name, key: value})
-        for name in self.names:
-            section = name.split(".", 1)[0]
+        values = flatten(to_mapping(self.params))
+        for name, (annotation, spec) in self._core_specs.items():
+            read_only = not (spec.runtime and name.split(".", 1)[0] in self.tunable)
             node.declare_parameter(
                 name,
-                defaults[name],
-                ParameterDescriptor(
-                    description=f"elhs_core parameter {name} (see config/README.md)",
-                    read_only=section not in self.tunable,
-                    dynamic_typing=True,
-                ),
+                _ros_value(values[name]),
+                descriptor(name, annotation, spec, read_only),
+                ignore_override=True,
             )
-        self.node_params = {p.name: p for p in node_params}
+        # node parameters: all are checked, this node declares its own classes
+        node_overrides = {k: v for k, v in overrides.items() if k in node_names}
+        self.sections_values: dict[type, Any] = {}
+        for cls in (*self.node_classes,):
+            self.sections_values[cls] = node_section(cls, node_overrides)
+        self._node_specs = _node_specs(self.node_classes)
         self.node_values: dict[str, Any] = {}
-        for p in node_params:
+        for cls, inst in self.sections_values.items():
+            prefix = getattr(cls, "SECTION", "")
+            for k, v in flatten(to_mapping(inst)).items():
+                self.node_values[f"{prefix}.{k}" if prefix else k] = v
+        for name, (annotation, spec) in self._node_specs.items():
             node.declare_parameter(
-                p.name,
-                p.default,
-                ParameterDescriptor(
-                    description=p.description, read_only=p.read_only, dynamic_typing=True
-                ),
+                name,
+                _ros_value(self.node_values[name]),
+                descriptor(name, annotation, spec, not spec.runtime),
+                ignore_override=True,
             )
-            self.node_values[p.name] = p.check(plain_value(node.get_parameter(p.name).value))
-        self.params = self._validate(self._current())
+        del base
         node.add_on_set_parameters_callback(self._on_set)
         node.add_post_set_parameters_callback(self._post_set)
+
+    def _take_overrides(self) -> dict[str, Any]:
+        """The node's parameter overrides (auto-declared from them), undeclared again."""
+        node = self.node
+        names = [
+            n
+            for n in node.list_parameters([], 0).names
+            if n not in _RCLPY_OWN and not n.startswith("qos_overrides.")
+        ]
+        out: dict[str, Any] = {}
+        for name in names:
+            out[name] = plain_value(node.get_parameter(name).value)
+            node.undeclare_parameter(name)
+        return out
 
     # -- values -----------------------------------------------------------------
     def _current(self) -> dict[str, Any]:
         out: dict[str, Any] = {"preset": self.node.get_parameter("preset").value}
-        for name in self.names:
+        for name in self._core_specs:
             out[name] = plain_value(self.node.get_parameter(name).value)
         return out
 
-    def _validate(self, mapping: Mapping[str, Any]) -> SuiteParams:
-        return from_mapping(mapping)
-
     def value(self, name: str) -> Any:
+        """A node parameter's value by its full name (``plant_sim.steps``)."""
         return self.node_values[name]
+
+    def section(self, cls: type[Any]) -> Any:
+        """The validated node-parameter section of a class (``PlantSimParams``)."""
+        return self.sections_values[cls]
 
     # -- runtime changes --------------------------------------------------------------
     def _on_set(self, changes: list[Parameter]) -> SetParametersResult:
@@ -174,18 +258,17 @@ class SuiteParameters:
         node_updates: dict[str, Any] = {}
         for p in changes:
             value = plain_value(p.value)
-            if p.name in self.node_params:
-                try:
-                    node_updates[p.name] = self.node_params[p.name].check(value)
-                except ParameterError as exc:
-                    return SetParametersResult(successful=False, reason=str(exc))
-                continue
-            if p.name not in mapping:
-                continue  # not ours (use_sim_time, ...): rclpy's own checks apply
-            mapping[p.name] = value
-            changed.add(p.name)
+            if p.name in self._node_specs:
+                node_updates[p.name] = value
+            elif p.name in mapping:
+                mapping[p.name] = value
+                changed.add(p.name)
         try:
-            params = self._validate(mapping)
+            params = from_mapping(mapping)
+            new_sections: dict[type, Any] = {
+                cls: node_section(cls, {**self.node_values, **node_updates})
+                for cls in self.node_classes
+            }
         except ParameterError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         if changed and self.accept is not None:
@@ -194,6 +277,7 @@ class SuiteParameters:
                 return SetParametersResult(successful=False, reason=reason)
         self._pending = params if changed else None
         self.node_values.update(node_updates)
+        self.sections_values.update(new_sections)
         return SetParametersResult(successful=True)
 
     def _post_set(self, changes: list[Parameter]) -> None:
@@ -202,3 +286,8 @@ class SuiteParameters:
             self._pending = None
             if self.commit is not None:
                 self.commit(self.params)
+
+
+def overrides_mapping(values: Mapping[str, Any]) -> dict[str, Any]:
+    """Tuples as lists, for ``-p`` overrides and YAML."""
+    return {k: _ros_value(v) for k, v in values.items()}

@@ -14,11 +14,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
-from elhs_core import checks
+from elhs_core import schema
 from elhs_core.controllers.base import LawInputs, LawOutput
 from elhs_core.model import ModelParams, nominal_g, nominal_h
 from elhs_core.ppf import PrescribedPerformance
+from elhs_core.schema import param
 
 __all__ = ["AsmcGains", "AsmcLaw"]
 
@@ -27,19 +29,15 @@ __all__ = ["AsmcGains", "AsmcLaw"]
 class AsmcGains:
     """Table 2: k1 = 5, k_s = 45, k3 = 10, lambda = 10 (SI units)."""
 
-    k1: float = 5.0
-    ks: float = 45.0
-    k3: float = 10.0
-    lam: float = 10.0
+    SECTION: ClassVar[str] = "controller.asmc"
+
+    k1: float = param(5.0, "surface weight k1 of the position error", "1/s", ge=0, runtime=True)
+    ks: float = param(45.0, "reaching gain k_s", "1/s", gt=0, runtime=True)
+    k3: float = param(10.0, "surface weight k3 of the integral", "1/s^2", ge=0, runtime=True)
+    lam: float = param(10.0, "adaptation rate lambda", gt=0, runtime=True)
 
     def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self) -> None:
-        checks.non_negative("controller.asmc.k1", self.k1)
-        checks.positive("controller.asmc.ks", self.ks)
-        checks.non_negative("controller.asmc.k3", self.k3)
-        checks.positive("controller.asmc.lam", self.lam)
+        schema.validate(self)
 
 
 class AsmcLaw:

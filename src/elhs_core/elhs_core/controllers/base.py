@@ -8,6 +8,7 @@ from typing import NamedTuple, Protocol
 
 from elhs_core.observer import EdoState
 from elhs_core.ppf import PrescribedPerformance
+from elhs_core.valve_side import SAFE_COMMAND_V
 
 __all__ = [
     "FLAG_FAULT",
@@ -105,20 +106,18 @@ class Controller:
         reference: ReferenceSource,
         ppf: PrescribedPerformance,
         u_max_v: float,
-        safe_command_v: float = 0.0,
     ) -> None:
         self.name = name
         self.law = law
         self.reference = reference
         self.ppf = ppf
         self.u_max_v = u_max_v
-        self.safe_command_v = safe_command_v
-        self.last_command_v = safe_command_v
+        self.last_command_v = SAFE_COMMAND_V
 
     def reset(self) -> None:
         self.law.reset()
         self.ppf.restart(0.0)
-        self.last_command_v = self.safe_command_v
+        self.last_command_v = SAFE_COMMAND_V
 
     def compute(
         self,
@@ -205,7 +204,7 @@ class Controller:
         upper: float,
         lower: float,
     ) -> ControlOutput:
-        u = self.safe_command_v
+        u = SAFE_COMMAND_V
         self.law.applied(u)
         self.last_command_v = u
         return ControlOutput(

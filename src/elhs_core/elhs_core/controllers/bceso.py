@@ -9,11 +9,13 @@ EDO with observer.l1 = L (Table 2: L = 40) serves as that observer.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
-from elhs_core import checks
+from elhs_core import schema
 from elhs_core.controllers.base import LawInputs, LawOutput
 from elhs_core.model import ModelParams, nominal_g, nominal_h
 from elhs_core.ppf import PrescribedPerformance
+from elhs_core.schema import param
 
 __all__ = ["BcesoGains", "BcesoLaw"]
 
@@ -22,17 +24,14 @@ __all__ = ["BcesoGains", "BcesoLaw"]
 class BcesoGains:
     """Table 2: k1 = 25, k2 = 15, k3 = 10 (1/s); L = 40 is observer.l1."""
 
-    k1: float = 25.0
-    k2: float = 15.0
-    k3: float = 10.0
+    SECTION: ClassVar[str] = "controller.bceso"
+
+    k1: float = param(25.0, "backstepping gain k1", "1/s", gt=0, runtime=True)
+    k2: float = param(15.0, "backstepping gain k2", "1/s", gt=0, runtime=True)
+    k3: float = param(10.0, "backstepping gain k3", "1/s", gt=0, runtime=True)
 
     def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self) -> None:
-        checks.positive("controller.bceso.k1", self.k1)
-        checks.positive("controller.bceso.k2", self.k2)
-        checks.positive("controller.bceso.k3", self.k3)
+        schema.validate(self)
 
 
 class BcesoLaw:

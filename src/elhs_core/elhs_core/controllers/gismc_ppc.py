@@ -38,11 +38,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
-from elhs_core import checks
+from elhs_core import schema
 from elhs_core.controllers.base import LawInputs, LawOutput
 from elhs_core.model import ModelParams
 from elhs_core.ppf import PrescribedPerformance
+from elhs_core.schema import param
 from elhs_core.valve import second_order_zoh
 
 __all__ = ["GismcGains", "GismcLaw"]
@@ -52,28 +54,29 @@ __all__ = ["GismcGains", "GismcLaw"]
 class GismcGains:
     """Gains of ``gismc_ppc`` (SI: 1/s) and the valve model it carries."""
 
-    kappa0: float = 10.0  # integral weight of the surface, 1/s
-    kappa1: float = 5.0  # finite-time reaching gain, 1/s
-    kappa2: float = 60.0  # linear reaching gain, 1/s
-    kappa10: float = 5.0  # decay of p(t), 1/s
-    reaching_exponent: float = 0.5
-    observer_bandwidth_rad_s: float = 120.0
-    valve_bandwidth_hz: float = 60.0
-    valve_damping: float = 0.7
-    preview: bool = True
-    observer_valve_model: bool = True
+    SECTION: ClassVar[str] = "controller.gismc_ppc"
+
+    kappa0: float = param(10.0, "integral weight of the surface", "1/s", gt=0, runtime=True)
+    kappa1: float = param(5.0, "finite-time reaching gain", "1/s", ge=0, runtime=True)
+    kappa2: float = param(60.0, "linear reaching gain", "1/s", gt=0, runtime=True)
+    kappa10: float = param(
+        5.0, "decay rate of p(t) of the global surface", "1/s", gt=0, runtime=True
+    )
+    reaching_exponent: float = param(
+        0.5, "exponent of sig^a(s) in the reaching law (0: sign)", ge=0, le=1, runtime=True
+    )
+    observer_bandwidth_rad_s: float = param(
+        120.0, "bandwidth of the flow-level disturbance observer", "rad/s", gt=0, runtime=True
+    )
+    valve_bandwidth_hz: float = param(
+        60.0, "natural frequency of the valve model the observer carries", "Hz", gt=0, runtime=True
+    )
+    valve_damping: float = param(0.7, "damping ratio of that valve model", gt=0, runtime=True)
+    preview: bool = param(True, "reference preview over the valve's lag", runtime=True)
+    observer_valve_model: bool = param(True, "the observer carries the valve model", runtime=True)
 
     def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self) -> None:
-        p = "controller.gismc_ppc."
-        for name in ("kappa0", "kappa2", "kappa10", "observer_bandwidth_rad_s"):
-            checks.positive(p + name, getattr(self, name))
-        checks.non_negative(p + "kappa1", self.kappa1)
-        checks.in_range(p + "reaching_exponent", self.reaching_exponent, 0.0, 1.0)
-        checks.positive(p + "valve_bandwidth_hz", self.valve_bandwidth_hz)
-        checks.positive(p + "valve_damping", self.valve_damping)
+        schema.validate(self)
 
 
 class GismcLaw:

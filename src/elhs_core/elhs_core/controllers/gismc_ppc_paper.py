@@ -17,11 +17,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
-from elhs_core import checks
+from elhs_core import schema
 from elhs_core.controllers.base import LawInputs, LawOutput
 from elhs_core.model import ModelParams, nominal_g, nominal_h
 from elhs_core.ppf import PrescribedPerformance
+from elhs_core.schema import param
 
 __all__ = ["GismcPaperGains", "GismcPaperLaw"]
 
@@ -30,17 +32,15 @@ __all__ = ["GismcPaperGains", "GismcPaperLaw"]
 class GismcPaperGains:
     """Table 2: kappa0 = 5, kappa1 = 35, kappa2 = 15 (L1 and alpha1 are observer.*)."""
 
-    kappa0: float = 5.0
-    kappa1: float = 35.0
-    kappa2: float = 15.0
-    kappa10: float = 5.0
+    SECTION: ClassVar[str] = "controller.gismc_ppc_paper"
+
+    kappa0: float = param(5.0, "surface gain kappa0 of eq. 26", "1/s", gt=0, runtime=True)
+    kappa1: float = param(35.0, "reaching gain kappa1 of eq. 28", gt=0, runtime=True)
+    kappa2: float = param(15.0, "reaching gain kappa2 of eq. 28", "1/s", gt=0, runtime=True)
+    kappa10: float = param(5.0, "decay rate of p(t) of eq. 27", "1/s", gt=0, runtime=True)
 
     def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self) -> None:
-        for name in ("kappa0", "kappa1", "kappa2", "kappa10"):
-            checks.positive("controller.gismc_ppc_paper." + name, getattr(self, name))
+        schema.validate(self)
 
 
 class GismcPaperLaw:

@@ -11,9 +11,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from elhs_core import checks
+from elhs_core import schema
 from elhs_core.controllers.base import LawInputs, LawOutput
 from elhs_core.ppf import PrescribedPerformance
+from elhs_core.schema import param
 
 __all__ = ["PidGains", "PidLaw", "PidffGains"]
 
@@ -22,30 +23,24 @@ __all__ = ["PidGains", "PidLaw", "PidffGains"]
 class PidGains:
     """Gains in SI: Kp in V/m, Ki in V/(m s), Kd in V s/m, Kv in V s/m."""
 
-    kp: float = 50.0
-    ki: float = 10.0
-    kd: float = 0.1
-    kv: float = 0.0
+    SECTION: ClassVar[str] = "controller.pid"
 
-    PREFIX: ClassVar[str] = "controller.pid"
+    kp: float = param(50.0, "proportional gain", "V/m", gt=0, runtime=True)
+    ki: float = param(10.0, "integral gain", "V/(m s)", ge=0, runtime=True)
+    kd: float = param(0.1, "derivative gain", "V s/m", ge=0, runtime=True)
+    kv: float = param(0.0, "velocity feed-forward of the reference", "V s/m", ge=0, runtime=True)
 
     def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self) -> None:
-        checks.positive(self.PREFIX + ".kp", self.kp)
-        checks.non_negative(self.PREFIX + ".ki", self.ki)
-        checks.non_negative(self.PREFIX + ".kd", self.kd)
-        checks.non_negative(self.PREFIX + ".kv", self.kv)
+        schema.validate(self)
 
 
 @dataclass(frozen=True)
 class PidffGains(PidGains):
     """Table 2's PIDFF: the PID gains plus Kv = 60 V s/m."""
 
-    kv: float = 60.0
+    SECTION: ClassVar[str] = "controller.pidff"
 
-    PREFIX: ClassVar[str] = "controller.pidff"
+    kv: float = param(60.0, "velocity feed-forward of the reference", "V s/m", ge=0, runtime=True)
 
 
 class PidLaw:
