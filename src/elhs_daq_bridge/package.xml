@@ -7,12 +7,8 @@
   <maintainer email="maintainers@elhs-bench.org">elhs bench maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>rclpy</exec_depend>
-  <exec_depend>elhs_msgs</exec_depend>
-  <exec_depend>elhs_core</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>python3-can</exec_depend>
+  <!-- A skeleton without code: it depends on nothing yet. The bridge's node adds
+       what it imports (tests/installs/test_package_deps.py checks it). -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -60,9 +60,7 @@ def test_command_is_saturated_and_flagged(name: str) -> None:
 
 
 def test_stale_state_reported_by_the_caller_forces_the_safe_command() -> None:
-    ctl = make_controller(
-        from_mapping({"controller.name": "pid", "controller.safe_command_v": 0.0})
-    )
+    ctl = make_controller(from_mapping({"controller.name": "pid"}))
     out = ctl.compute(0.2, 0.0, 0.0, 0.0, 0.0, EDO, state_flags=8)
     assert out.command_v == 0.0 and out.flags & 8 and out.flags & FLAG_FAULT
 
@@ -94,5 +92,9 @@ def test_short_closed_loop_of_every_controller(name: str, preset: str) -> None:
     elif name == "gismc_ppc":
         assert not m.diverged and m.max_abs_error_m < 1e-3
     else:
-        # the laws that cancel h through a 1 ms hold: reported, whatever they do
-        assert m.diverged in (True, False)
+        # the laws that cancel h through a 1 ms hold diverge within 0.4 s at 1 kHz
+        # with the differentiator and the EDO, on either plant (docs/paper-errata.md,
+        # item 5); the run stops there and says so
+        assert name in ("asmc", "bceso", "gismc_ppc_paper")
+        assert m.diverged
+        assert len(s["t_s"]) < 0.4 * params.loop.rate_hz

@@ -21,7 +21,10 @@ def refused(mapping: dict[str, object], *, complete: bool = False) -> str:
 @pytest.mark.parametrize(
     ("mapping", "expected"),
     [
-        ({"controller.name": "lqr"}, "controller.name = 'lqr': must be one of asmc, bceso"),
+        (
+            {"controller.name": "lqr"},
+            "controller.name = 'lqr': must be one of pid, pidff, asmc, bceso",
+        ),
         (
             {"controller.gismc_ppc_paper.kappa0": -1.0},
             "controller.gismc_ppc_paper.kappa0 = -1.0: must be > 0",
@@ -36,14 +39,17 @@ def refused(mapping: dict[str, object], *, complete: bool = False) -> str:
         ({"model.mass_kg": float("nan")}, "model.mass_kg = nan: must be a finite number"),
         ({"model.supply_pressure_pa": -1.0}, "model.supply_pressure_pa = -1.0: must be > 0"),
         ({"trajectory.name": "zigzag"}, "trajectory.name = 'zigzag': must be one of"),
-        ({"loop.rate_hz": 0.0}, "loop.rate_hz = 0.0: must be in [10.0, 20000.0]"),
+        ({"loop.rate_hz": 0.0}, "loop.rate_hz = 0.0: must be in [10, 20000]"),
         ({"plant.friction": "yes"}, "plant.friction = 'yes': must be true or false"),
         ({"plant.substeps": 2.5}, "plant.substeps = 2.5: must be an integer"),
-        ({"controller.u_max_v": 24.0}, "controller.u_max_v = 24.0: must be in [0.001, 10.0]"),
-        ({"controller.safe_command_v": 11.0}, "controller.safe_command_v = 11.0"),
+        ({"controller.u_max_v": 24.0}, "controller.u_max_v = 24.0: must be in (0, 10]"),
+        # the safe command belongs to the valve (elhs_core.valve_side), not to the tuning
+        ({"controller.safe_command_v": 9.0}, "controller.safe_command_v = 9.0: unknown parameter"),
+        ({"plant.rated_voltage": 9.0}, "unknown parameter; did you mean plant.rated_voltage_v?"),
+        ({"limits.pressure_max_pa": -1.0}, "limits.pressure_max_pa = -1.0: must be > 0"),
         ({"plant.kp": 1.0}, "plant.kp = 1.0: unknown parameter; allowed: "),
         ({"gains.kp": 1.0}, "gains = {'kp': 1.0}: unknown section"),
-        ({"preset": "lab"}, "preset = 'lab': must be one of bench, paper"),
+        ({"preset": "lab"}, "preset = 'lab': must be one of paper, bench"),
         ({"controller.pid": 3}, "controller.pid = 3: must be a section"),
     ],
 )
@@ -103,3 +109,79 @@ def test_config_files_are_complete_and_in_step_with_the_schema(name: str) -> Non
         f"--out config/{name}.yaml"
     )
     assert from_mapping(load_params_file(path), complete=True) == preset(name)
+
+
+def test_node_config_and_parameter_reference_are_generated_from_the_declarations() -> None:
+    from pathlib import Path
+
+    from elhs_core.paramfile import load_params_file, render_nodes_config, render_reference
+
+    root = Path(__file__).resolve().parents[2]
+    nodes = root / "config" / "nodes.yaml"
+    assert nodes.read_text() == render_nodes_config(), (
+        "config/nodes.yaml is stale: python -m elhs_lab.cli config --nodes > config/nodes.yaml"
+    )
+    reference = (root / "docs" / "parameters.md").read_text()
+    assert reference == render_reference(), (
+        "docs/parameters.md is stale: python -m elhs_lab.cli config --reference > "
+        "docs/parameters.md"
+    )
+    from elhs_core.node_params import check_node_overrides, node_defaults
+
+    check_node_overrides(flatten(load_params_file(nodes)))  # the file passes its own schema
+    # every declared parameter is in the reference with its unit
+    for name in node_defaults():
+        assert f"`{name}`" in reference, name
+    assert "| `plant.rated_voltage_v` | float | V |" in reference
+
+
+@pytest.mark.parametrize(
+    ("mapping", "expected"),
+    [
+        (
+            {"plant_sim.command_timeout": 0.01},
+            "plant_sim.command_timeout = 0.01: unknown parameter; did you mean "
+            "plant_sim.command_timeout_s?",
+        ),
+        ({"plant_sim.command_timeout_s": 0.0}, "plant_sim.command_timeout_s = 0.0: must be in"),
+        ({"mode": "fast"}, "mode = 'fast': must be one of lockstep, realtime"),
+        ({"seq_window": 0}, "seq_window = 0: must be >= 1"),
+        ({"controller_node.max_switch_jump_v": "1"}, "must be a number"),
+    ],
+)
+def test_node_parameters_are_refused_like_the_core_ones(
+    mapping: dict[str, object], expected: str
+) -> None:
+    from elhs_core.node_params import check_node_overrides
+
+    with pytest.raises(ParameterError) as info:
+        check_node_overrides(mapping)
+    message = str(info.value)
+    assert expected in message and "\n" not in message
+
+
+def test_every_leaf_is_declared_with_a_description() -> None:
+    """No parameter without its declaration: the schema is the only source."""
+    import dataclasses
+    import typing
+
+    from elhs_core.node_params import NODE_SECTIONS
+    from elhs_core.params import SuiteParams
+    from elhs_core.schema import spec_of
+
+    def leaves(cls: type) -> list[str]:
+        out = []
+        hints = typing.get_type_hints(cls)
+        for f in dataclasses.fields(cls):
+            if dataclasses.is_dataclass(hints[f.name]):
+                out += leaves(hints[f.name])
+                continue
+            spec = spec_of(f)
+            assert spec is not None and spec.description, f"{cls.__name__}.{f.name}"
+            out.append(f.name)
+        return out
+
+    hints = typing.get_type_hints(SuiteParams)
+    assert sum(len(leaves(hints[s])) for s in SuiteParams.SECTIONS) > 80
+    for cls in NODE_SECTIONS.values():
+        assert leaves(cls)

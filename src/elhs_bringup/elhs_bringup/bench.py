@@ -3,15 +3,15 @@
 ``make bench`` runs it after the core's benchmark; it merges its keys into the JSON
 file (other keys are kept). In one run:
 
-1. 30 s of ``gismc_ppc`` (or ``gismc_ppc_paper`` when the core has no ``gismc_ppc``)
-   on eq. 37 in real time, the configuration ``make run MODE=realtime`` would use for
-   a bench deployment: plant in one process, EDO + controller composed in another,
-   recorder in a third; plant and control processes at SCHED_FIFO priority
-   ``--rt-priority`` (default 20; 0 for none). Keys: ``loop_rate_hz`` (samples per
-   wall second), ``loop_period_us_p99``, ``state_to_command_latency_us_p50/_p99/_max``
-   (plant publishes state k -> plant receives command k, one monotonic clock),
-   ``fresh_command_ratio`` (steps whose command came from the previous state),
-   ``recorder_missing_messages``, ``cpu_percent_per_process``.
+1. 30 s of ``gismc_ppc`` on eq. 37 in real time, the configuration ``make run
+   MODE=realtime`` would use for a bench deployment: plant in one process, EDO +
+   controller composed in another, recorder in a third; plant and control processes
+   at SCHED_FIFO priority ``--rt-priority`` (default 20; 0 for none). Keys:
+   ``loop_rate_hz`` (samples per wall second), ``loop_period_us_p99``,
+   ``state_to_command_latency_us_p50/_p99/_max`` (plant publishes state k -> plant
+   receives command k, one monotonic clock), ``fresh_command_ratio`` (steps whose
+   command came from the previous state), ``recorder_missing_messages``,
+   ``cpu_percent_per_process``.
 2. The same 10 s run in real time and in lockstep: ``rmse_realtime_mm``,
    ``rmse_lockstep_mm``.
 3. The floor, :mod:`elhs_bringup.pingpong`, 10 s at 1 kHz with the same message sizes,
@@ -19,7 +19,9 @@ file (other keys are kept). In one run:
    ``state_to_command_latency_p99_over_pingpong_rtt_p99``.
 
 ``--variants`` adds 10 s real-time runs of the other configurations (separate EDO and
-controller processes; no real-time priority) under ``suite_variants``.
+controller processes; no real-time priority) under ``suite_variants``. ``--markdown
+PATH`` renders the merged JSON file as Markdown (:mod:`elhs_lab.benchreport`; ``make
+bench`` writes docs/benchmarks-results.md).
 """
 
 from __future__ import annotations
@@ -35,8 +37,10 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from elhs_bringup.run import make_parser, run
+from elhs_bringup.recorder import git_revision
+from elhs_bringup.run import make_parser, run, workspace_root
 from elhs_core.metrics import percentile
+from elhs_lab import benchreport
 
 __all__ = ["bench_pingpong", "bench_suite", "main"]
 
@@ -135,6 +139,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--no-compose", action="store_true", help="EDO, controller apart")
     parser.add_argument("--variants", action="store_true")
     parser.add_argument("--runs", default="runs/bench", help="where the bench runs go")
+    parser.add_argument("--markdown", type=Path, help="also write the results page here")
     args = parser.parse_args(argv)
     controller = "gismc_ppc"
     runs = Path(args.runs)
@@ -172,7 +177,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         "rt_priority": args.rt_priority,
         "executor": "EventsExecutor, spin_once loop",
         "qos": "reliable, volatile, keep_last (writers 1000, control readers 10)",
-        "bench_wall_time_s": time.monotonic() - started,
+        "bench_wall_time_s": round(time.monotonic() - started, 1),
+        "processor_count": os.cpu_count() or 0,
+        "git_revision": git_revision(workspace_root()),
+        "utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -184,6 +192,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             merged = {}
     merged.update(result)
     out.write_text(json.dumps(merged, indent=2, sort_keys=True) + "\n")
+    if args.markdown is not None:
+        benchreport.write(merged, args.markdown)
     for key in (
         "loop_rate_hz",
         "loop_period_us_p99",

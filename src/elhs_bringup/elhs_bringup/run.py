@@ -16,8 +16,21 @@ Options: ``--controller --trajectory --duration --mode lockstep|realtime --prese
 ``--params FILE`` (instead of ``config/<preset>.yaml``), ``--set key=value``
 (core parameter, repeatable), ``--node-set key=value`` (node parameter such as
 ``plant_sim.command_timeout_s``), ``--compose`` (EDO and controller in one process),
-``--out``. Exit status 0 when every process exited cleanly and, in lockstep,
-nothing is missing from the bag; 2 for a bad parameter; 1 otherwise.
+``--out``.
+
+Exit status (the reason is printed in one line, ``run: FAILED (<status>): ...``):
+
+* 0: every process exited cleanly, the valve never needed its safe command, nothing
+  is missing from the bag (lockstep);
+* 1: a process failed, died or was killed (named with its signal), or messages are
+  missing;
+* 2: a bad parameter or option (one line naming it; nothing started, no run folder);
+* 3: the run diverged (error beyond the divergence limit or an end stop);
+* 4: safety events: the valve applied the safe command (invalid, refused or timed-out
+  commands), or the controller answered invalid or stale states with it;
+* 5: a foreign publisher was on ``command`` or ``state`` (an intruder).
+
+When several hold, the highest number wins; all reasons are printed.
 """
 
 from __future__ import annotations
@@ -32,12 +45,12 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from elhs_bringup.recorder import git_revision, params_yaml, run_folder_name
 from elhs_core.errors import ParameterError
 from elhs_core.metrics import percentile
-from elhs_core.node_params import MODES
+from elhs_core.node_params import MODES, check_node_overrides
 from elhs_core.paramfile import load_params_file, parse_set
 from elhs_core.params import CONTROLLER_NAMES, PRESETS, SuiteParams, from_mapping
 from elhs_core.trajectories import TRAJECTORY_NAMES
@@ -459,8 +472,62 @@ def build_params(args: argparse.Namespace) -> SuiteParams:
     return from_mapping(mapping)
 
 
+EXIT_OK, EXIT_FAILED, EXIT_BAD_PARAMETER, EXIT_DIVERGED, EXIT_SAFETY, EXIT_INTRUDER = range(6)
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """Option errors as one line (no usage block), exit 2."""
+
+    def error(self, message: str) -> NoReturn:
+        print(f"error: {message}", file=sys.stderr)
+        raise SystemExit(EXIT_BAD_PARAMETER)
+
+
+def exit_reasons(summary: dict[str, Any], mode: str) -> list[tuple[int, str]]:
+    """(status, reason) of everything wrong with a run, from its summary."""
+    out: list[tuple[int, str]] = []
+    for prog, code in (summary.get("exit_codes") or {}).items():
+        if code is None or code == 0:
+            continue
+        if code < 0:
+            try:
+                name = signal.Signals(-code).name
+            except ValueError:
+                name = f"signal {-code}"
+            out.append((EXIT_FAILED, f"{prog} was killed by {name}"))
+        else:
+            out.append((EXIT_FAILED, f"{prog} exited with status {code}"))
+    if summary.get("error"):
+        out.append((EXIT_FAILED, str(summary["error"])))
+    if mode == "lockstep" and summary.get("missing_messages"):
+        out.append((EXIT_FAILED, f"{summary['missing_messages']} messages missing from the bag"))
+    foreign = summary.get("foreign_publishers") or {}
+    if foreign:
+        names = "; ".join(f"{t}: {', '.join(n)}" for t, n in sorted(foreign.items()))
+        out.append((EXIT_INTRUDER, f"foreign publishers ({names})"))
+    if (summary.get("metrics") or {}).get("diverged"):
+        out.append((EXIT_DIVERGED, "the run diverged"))
+    plant = summary.get("plant") or {}
+    events = {
+        "safe-command steps of the valve": int(plant.get("safe_command_steps", 0))
+        - int(plant.get("startup_safe_steps", 0)),
+        "command timeouts": int(plant.get("timeout_steps", 0)),
+        "refused commands": sum(
+            int(plant.get(k, 0))
+            for k in ("future_commands", "old_commands", "foreign_commands", "malformed_commands")
+        ),
+        "invalid commands": int(plant.get("invalid_commands", 0)),
+    }
+    ctl = summary.get("controller_counters") or {}
+    events["safe commands of the controller"] = int(ctl.get("safe_commands", 0))
+    said = [f"{n} {what}" for what, n in events.items() if n > 0]
+    if said:
+        out.append((EXIT_SAFETY, "safety events: " + ", ".join(said)))
+    return out
+
+
 def make_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="elhs_bringup.run", description=__doc__.splitlines()[0])
+    parser = OneLineParser(prog="elhs_bringup.run", description=__doc__.splitlines()[0])
     parser.add_argument("--controller", default="gismc_ppc", choices=CONTROLLER_NAMES)
     parser.add_argument("--trajectory", default="sine", choices=TRAJECTORY_NAMES)
     parser.add_argument("--duration", type=float, default=10.0, help="seconds of sim time")
@@ -485,12 +552,13 @@ def run(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
     from elhs_lab.summary import format_summary, summarize
 
     params = build_params(args)
+    node_params = parse_set(args.node_set)
+    check_node_overrides(node_params)  # before anything starts: exit 2, no run folder
     run_dir = Path(args.out) / run_folder_name(params.controller.name, params.trajectory.name)
     n = 1
     while run_dir.exists():  # two runs in the same second
         n += 1
         run_dir = run_dir.with_name(f"{run_dir.name.rsplit('.', 1)[0]}.{n}")
-    node_params = parse_set(args.node_set)
     suite = Suite(
         params, run_dir, args.mode, args.compose, node_params, rt_priority=args.rt_priority
     )
@@ -533,13 +601,16 @@ def run(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
         "timing": timing_stats(run_dir / "stats" / "plant_sim.json"),
     }
     summary = summarize(run_dir, extra)
+    reasons = exit_reasons(summary, args.mode)
+    status = max((code for code, _ in reasons), default=EXIT_OK)
+    summary["exit_status"] = status
+    summary["exit_reasons"] = [why for _, why in reasons]
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
     if not args.quiet:
         print(format_summary(summary))
-        if error:
-            print(f"error: {error}", file=sys.stderr)
-    clean = all(code == 0 for code in suite.exit_codes.values()) and not error
-    complete = args.mode != "lockstep" or summary.get("missing_messages") == 0
-    return (0 if clean and complete else 1), summary
+    if reasons:
+        print(f"run: FAILED ({status}): " + "; ".join(why for _, why in reasons), file=sys.stderr)
+    return status, summary
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -548,7 +619,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         code, _ = run(args)
     except ParameterError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_PARAMETER
     return code
 
 

@@ -13,7 +13,9 @@ Measures, on this machine, with ``time.perf_counter_ns`` around each call:
 * ``offline_realtime_factor``: simulated seconds per wall second of the full
   closed loop (sensors, estimator, controller, plant, recording), 10 s of eq. 37.
 
-The JSON file is merged: keys written by other benchmarks are kept.
+The JSON file is merged: keys written by other benchmarks are kept. ``--markdown
+PATH`` also renders the merged file as Markdown (:mod:`elhs_lab.benchreport`; ``make
+bench`` writes docs/benchmarks-results.md).
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from elhs_core.assembly import make_controller, make_estimator, make_plant
 from elhs_core.metrics import percentile
 from elhs_core.params import CONTROLLER_NAMES, from_mapping
 from elhs_core.runner import run_closed_loop
+from elhs_lab import benchreport
 
 __all__ = ["bench_control_step", "bench_plant_step", "bench_realtime_factor", "main"]
 
@@ -112,6 +115,7 @@ def _git_revision() -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="elhs_lab.bench", description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="results/bench.json")
+    parser.add_argument("--markdown", type=Path, help="also write the results page here")
     args = parser.parse_args(argv)
     out = Path(args.out)
     results: dict[str, Any] = {}
@@ -161,6 +165,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(results, indent=2, sort_keys=True) + "\n")
     print(f"bench: wrote {out}")
+    if args.markdown is not None:
+        benchreport.write(results, args.markdown)
+        print(f"bench: wrote {args.markdown}")
     return 0
 
 

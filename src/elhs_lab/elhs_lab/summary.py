@@ -75,6 +75,7 @@ def compare_counts(
 ) -> tuple[dict[str, dict[str, int]], int]:
     table: dict[str, dict[str, int]] = {}
     missing_total = 0
+    extra_total = 0
     for topic in sorted(set(recorded) | set(sent)):
         rec = recorded.get(topic, 0)
         entry = {"recorded": rec}
@@ -83,7 +84,11 @@ def compare_counts(
             if topic not in UNCHECKED:
                 entry["missing"] = max(0, sent[topic] - rec)
                 missing_total += entry["missing"]
+                # recorded but never sent by the suite's publishers: somebody else's
+                entry["extra"] = max(0, rec - sent[topic])
+                extra_total += entry["extra"]
         table[topic] = entry
+    table["_total"] = {"missing": missing_total, "extra": extra_total}
     return table, missing_total
 
 
@@ -123,6 +128,14 @@ def summarize(run_dir: Path, extra: dict[str, Any] | None = None) -> dict[str, A
     if stats_dir.is_dir():
         stats = [json.loads(f.read_text()) for f in sorted(stats_dir.glob("*.json"))]
     table, missing = compare_counts(series.counts, _sent_counts(stats))
+    extra_msgs = table.pop("_total")["extra"]
+    foreign: dict[str, list[str]] = {}
+    for st in stats:
+        for topic, names in (st.get("foreign_publishers") or {}).items():
+            foreign[topic] = sorted(set(foreign.get(topic, [])) | set(names))
+    controller: dict[str, Any] = next(
+        (s for s in stats if s.get("node", "").endswith("/controller")), {}
+    )
     plant: dict[str, Any] = next((s for s in stats if s.get("node", "").endswith("plant_sim")), {})
     summary: dict[str, Any] = {
         "bag": str(run_dir),
@@ -138,7 +151,10 @@ def summarize(run_dir: Path, extra: dict[str, Any] | None = None) -> dict[str, A
         "missing_messages": missing if stats else None,
         "state_seq_gaps": _gaps([m.seq for m in series.states]),
         "command_seq_gaps": _gaps([m.state_seq for m in series.commands]),
+        "extra_messages": extra_msgs if stats else None,
+        "foreign_publishers": foreign,
         "plant": plant.get("counters", {}),
+        "controller_counters": controller.get("counters", {}),
         "undecodable_messages": series.undecodable,
     }
     if extra:
@@ -176,6 +192,12 @@ def format_summary(s: dict[str, Any]) -> str:
             f"{e.get('missing', '-')!s:>3}"
         )
     lines.append(f"  missing messages     {s.get('missing_messages')}")
+    if s.get("extra_messages"):
+        lines.append(f"  recorded, not sent   {s['extra_messages']} (a foreign publisher?)")
+    for topic, names in (s.get("foreign_publishers") or {}).items():
+        lines.append(f"  FOREIGN PUBLISHERS   {topic}: {', '.join(names)}")
+    if s.get("undecodable_messages"):
+        lines.append(f"  undecodable          {s['undecodable_messages']}")
     t = s.get("timing") or {}
     if "loop_rate_hz" in t:
         label = "loop rate           " if s.get("mode") == "realtime" else "samples per wall s  "

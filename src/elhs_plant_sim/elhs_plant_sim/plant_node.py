@@ -42,7 +42,13 @@ from std_srvs.srv import Trigger
 
 from elhs_core.assembly import make_plant
 from elhs_core.node_params import PlantSimParams
-from elhs_core.valve_side import FLAG_COMMAND_REFUSED, SAFE_COMMAND_V, Applied, ValveSide
+from elhs_core.valve_side import (
+    FLAG_COMMAND_REFUSED,
+    FLAG_COMMAND_TIMEOUT,
+    SAFE_COMMAND_V,
+    Applied,
+    ValveSide,
+)
 from elhs_msgs.msg import CylinderState, PlantGroundTruth, ValveCommand
 from elhs_ros import topics
 from elhs_ros.convert import fill_state, fill_truth, set_stamp
@@ -97,6 +103,7 @@ class PlantSimNode(ElhsNode):
         self._autostart = ps.autostart
         # what the last step applied: it goes out with the next sample
         self._applied = Applied(SAFE_COMMAND_V, 0, False)
+        self._had_command = False
         self.latencies_us: list[float] = []  # every command of a published sample
         self._sent_at: dict[int, float] = {}  # real time: publication time per seq
         self.periods_us: list[float] = []
@@ -178,6 +185,7 @@ class PlantSimNode(ElhsNode):
             return
         seq = msg.state_seq
         taken = self.valve.offer(msg.voltage_v, seq, now, authorised=trusted)
+        self._had_command = self._had_command or taken
         if self.lockstep:
             if not trusted and seq == self.k:  # answer the sample, safely
                 self._step(self.valve.safe_step(FLAG_COMMAND_REFUSED), now)
@@ -197,6 +205,10 @@ class PlantSimNode(ElhsNode):
         self._last_tick = now
         if self._intruded():
             applied = self.valve.safe_step(FLAG_COMMAND_REFUSED)
+        elif self.valve.held_seq() is None and not self._had_command:
+            # before the first command: the valve is held safe, as it was at rest
+            applied = self.valve.safe_step(FLAG_COMMAND_TIMEOUT)
+            self.count("startup_safe_steps")
         else:
             applied = self.valve.step(now)
         self._step(applied, now)
@@ -248,9 +260,6 @@ class PlantSimNode(ElhsNode):
         out = super().stats()
         out["n_steps"] = self.n_steps
         out["wall_time_s"] = (self.t_end or time.monotonic()) - self.t_start if self.t_start else 0
-        out["foreign_publishers"] = {
-            g.topic: sorted(g.foreign) for g in self.source_guards if g.foreign
-        }
         if not self.lockstep:
             out["latencies_us"] = self.latencies_us
             out["periods_us"] = self.periods_us

@@ -194,6 +194,9 @@ class ElhsNode(Node):
             "mode": self.mode,
             "sent": dict(self.sent),
             "counters": dict(self.counters),
+            "foreign_publishers": {
+                g.topic: sorted(g.foreign) for g in self.source_guards if g.foreign
+            },
         }
 
     # -- diagnostics ---------------------------------------------------------------
