@@ -37,10 +37,10 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from elhs_bringup.recorder import git_revision
 from elhs_bringup.run import make_parser, run, workspace_root
 from elhs_core.metrics import percentile
 from elhs_lab import benchreport
+from elhs_lab.revision import git_revision
 
 __all__ = ["bench_pingpong", "bench_suite", "main"]
 

@@ -21,8 +21,6 @@ from __future__ import annotations
 
 import datetime as dt
 import importlib
-import os
-import subprocess
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -33,10 +31,11 @@ import yaml
 from elhs_core.node_params import RecorderParams
 from elhs_core.params import SuiteParams, to_mapping
 from elhs_lab.bag import BagWriter, TopicInfo, qos_dicts
+from elhs_lab.revision import git_revision
 from elhs_ros import topics
 from elhs_ros.node import ElhsNode, spin_nodes
 
-__all__ = ["RecorderNode", "git_revision", "main", "run_folder_name"]
+__all__ = ["RecorderNode", "main", "run_folder_name"]
 
 STATIC_TOPICS = (
     (topics.STATE, "elhs_msgs/msg/CylinderState", True),
@@ -52,28 +51,6 @@ STATIC_TOPICS = (
 def run_folder_name(controller: str, trajectory: str, when: dt.datetime | None = None) -> str:
     when = when or dt.datetime.now(dt.UTC)
     return f"{when.strftime('%Y%m%dT%H%M%S')}Z_{controller}_{trajectory}"
-
-
-def git_revision(root: Path | None = None) -> str:
-    root = root or Path(os.environ.get("ELHS_ROOT", "."))
-    try:
-        rev = subprocess.run(
-            ["git", "-C", str(root), "rev-parse", "HEAD"],
-            capture_output=True,
-            text=True,
-            timeout=5,
-            check=True,
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-            capture_output=True,
-            text=True,
-            timeout=5,
-            check=True,
-        ).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-    return rev + ("-dirty" if dirty else "")
 
 
 def params_yaml(params: SuiteParams) -> str:

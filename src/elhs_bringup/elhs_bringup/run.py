@@ -47,13 +47,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NoReturn
 
-from elhs_bringup.recorder import git_revision, params_yaml, run_folder_name
+from elhs_bringup.recorder import params_yaml, run_folder_name
 from elhs_core.errors import ParameterError
 from elhs_core.metrics import percentile
 from elhs_core.node_params import MODES, check_node_overrides
 from elhs_core.paramfile import load_params_file, parse_set
 from elhs_core.params import CONTROLLER_NAMES, PRESETS, SuiteParams, from_mapping
 from elhs_core.trajectories import TRAJECTORY_NAMES
+from elhs_lab.revision import git_revision
 
 __all__ = ["Suite", "main", "workspace_root"]
 

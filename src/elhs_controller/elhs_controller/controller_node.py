@@ -49,7 +49,7 @@ from elhs_core.streams import SampleJoin
 from elhs_core.valve_side import SAFE_COMMAND_V
 from elhs_msgs.msg import ControllerStatus, CylinderState, ObserverEstimate, ValveCommand
 from elhs_ros import topics
-from elhs_ros.convert import edo_from_msg, fill_command, fill_status
+from elhs_ros.convert import admit_state, edo_from_msg, fill_command, fill_status
 from elhs_ros.node import OK, WARN, ElhsNode, spin_nodes
 
 __all__ = ["ControllerNode", "main"]
@@ -104,15 +104,7 @@ class ControllerNode(ElhsNode):
 
     # -- inputs ---------------------------------------------------------------------
     def on_state(self, msg: CylinderState, trusted: bool) -> None:
-        verdict = self.gate.admit(
-            msg.seq,
-            msg.position_m,
-            msg.p1_pa,
-            msg.p2_pa,
-            msg.supply_pressure_pa,
-            msg.flags,
-            trusted,
-        )
+        verdict = admit_state(self.gate, msg, trusted)
         if verdict is Admission.DROP:
             return
         now = time.monotonic()

@@ -24,7 +24,7 @@ from elhs_core.assembly import make_estimator
 from elhs_core.sample_gate import Admission, SampleGate
 from elhs_msgs.msg import CylinderState, ObserverEstimate
 from elhs_ros import topics
-from elhs_ros.convert import fill_estimate
+from elhs_ros.convert import admit_state, fill_estimate
 from elhs_ros.node import OK, WARN, ElhsNode, spin_nodes
 
 __all__ = ["EdoNode", "main"]
@@ -53,15 +53,7 @@ class EdoNode(ElhsNode):
     def on_state(self, msg: CylinderState, trusted: bool) -> None:
         if self.local_state_sink is not None:
             self.local_state_sink(msg, trusted)
-        verdict = self.gate.admit(
-            msg.seq,
-            msg.position_m,
-            msg.p1_pa,
-            msg.p2_pa,
-            msg.supply_pressure_pa,
-            msg.flags,
-            trusted,
-        )
+        verdict = admit_state(self.gate, msg, trusted)
         if verdict is Admission.DROP:
             return
         if verdict is Admission.UNSAFE:

@@ -28,6 +28,7 @@ from typing import ClassVar, NamedTuple
 from elhs_core import checks, schema
 from elhs_core import plant_kernel as K  # noqa: N812
 from elhs_core.errors import ParameterError
+from elhs_core.flags import FLAG_END_STOP
 from elhs_core.model import ModelParams, nominal_g, nominal_h
 from elhs_core.schema import param
 from elhs_core.valve import second_order_zoh
@@ -150,9 +151,6 @@ class GroundTruth(NamedTuple):
     friction_force_n: float
     disturbance_force_n: float
     lumped_disturbance_m_s3: float
-
-
-FLAG_END_STOP = 16  # matches elhs_msgs/CylinderState.FLAG_END_STOP
 
 
 class Plant:

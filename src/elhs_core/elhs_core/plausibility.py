@@ -15,6 +15,15 @@ import math
 from typing import Protocol
 
 from elhs_core.errors import ParameterError
+from elhs_core.flags import (
+    FLAG_P1_INVALID,
+    FLAG_P2_INVALID,
+    FLAG_POSITION_INVALID,
+    FLAG_SENSOR_FAULT,
+    FLAG_SUPPLY_INVALID,
+)
+from elhs_core.flags import as_float as _as_float
+from elhs_core.flags import as_int as _as_int
 
 __all__ = [
     "FLAG_P1_INVALID",
@@ -25,13 +34,6 @@ __all__ = [
     "LimitsLike",
     "StateChecker",
 ]
-
-# Invalid-field bits (same values as elhs_msgs/CylinderState).
-FLAG_POSITION_INVALID = 1
-FLAG_P1_INVALID = 2
-FLAG_P2_INVALID = 4
-FLAG_SUPPLY_INVALID = 8
-FLAG_SENSOR_FAULT = 32
 
 # The largest seq difference the rate bound is computed with (keeps it a finite float).
 _MAX_SEQ_GAP = 10**15
@@ -50,25 +52,6 @@ class LimitsLike(Protocol):
     def velocity_max_m_s(self) -> float: ...
     @property
     def glitch_tolerance_m(self) -> float: ...
-
-
-def _as_float(value: object) -> float:
-    """``value`` as a float, NaN when it cannot be one (huge int, str, None)."""
-    try:
-        return float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError, OverflowError):
-        return math.nan
-
-
-def _as_int(value: object) -> int | None:
-    """An integral sequence number, or None when ``value`` is not one."""
-    if isinstance(value, bool):
-        return int(value)
-    if isinstance(value, int):
-        return value
-    if isinstance(value, float) and math.isfinite(value) and value.is_integer():
-        return int(value)
-    return None
 
 
 class StateChecker:

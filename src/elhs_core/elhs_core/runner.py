@@ -16,10 +16,10 @@ import numpy as np
 import numpy.typing as npt
 
 from elhs_core.assembly import make_controller, make_estimator, make_plant
+from elhs_core.flags import FLAG_END_STOP
 from elhs_core.metrics import TrackingMetrics, compute_metrics
 from elhs_core.observer import EdoState
 from elhs_core.params import SuiteParams
-from elhs_core.plant import FLAG_END_STOP
 from elhs_core.valve_side import SAFE_COMMAND_V
 
 __all__ = ["CHANNELS", "RunResult", "run_closed_loop"]

@@ -16,14 +16,14 @@ from __future__ import annotations
 
 import enum
 
-from elhs_core.params import LimitsParams
-from elhs_core.plausibility import (
+from elhs_core.flags import (
     FLAG_P1_INVALID,
     FLAG_P2_INVALID,
     FLAG_POSITION_INVALID,
     FLAG_SENSOR_FAULT,
-    StateChecker,
 )
+from elhs_core.params import LimitsParams
+from elhs_core.plausibility import StateChecker
 from elhs_core.streams import SeqGuard, SeqVerdict
 
 __all__ = ["INVALID_FLAGS", "Admission", "SampleGate"]

@@ -14,26 +14,15 @@ No method but the constructors raises, whatever int or float it is given.
 from __future__ import annotations
 
 import enum
-import math
 from typing import Generic, TypeVar
 
 from elhs_core.errors import ParameterError
+from elhs_core.flags import as_int as _as_int
 
 __all__ = ["SampleJoin", "SeqGuard", "SeqVerdict"]
 
 S = TypeVar("S")
 E = TypeVar("E")
-
-
-def _as_int(value: object) -> int | None:
-    """An integral sequence number, or None when ``value`` is not one (NaN, 1.5, str)."""
-    if isinstance(value, bool):
-        return int(value)
-    if isinstance(value, int):
-        return value
-    if isinstance(value, float) and math.isfinite(value) and value.is_integer():
-        return int(value)
-    return None
 
 
 class SeqVerdict(enum.Enum):

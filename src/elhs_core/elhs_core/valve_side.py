@@ -29,6 +29,14 @@ import math
 from typing import NamedTuple
 
 from elhs_core.errors import ParameterError
+from elhs_core.flags import (
+    FLAG_COMMAND_INVALID,
+    FLAG_COMMAND_REFUSED,
+    FLAG_COMMAND_TIMEOUT,
+    FLAG_SAFE_COMMAND_ACTIVE,
+)
+from elhs_core.flags import as_float as _as_float
+from elhs_core.flags import as_int as _as_int
 
 __all__ = [
     "FLAG_COMMAND_INVALID",
@@ -42,16 +50,6 @@ __all__ = [
 
 SAFE_COMMAND_V = 0.0
 """The safe command, V: spool at null (0 V for a D633). Not a parameter."""
-
-# CylinderState flag bits the valve side sets (same values as elhs_msgs/CylinderState).
-FLAG_SAFE_COMMAND_ACTIVE = 64
-"""The step that ended at this sample applied the safe command."""
-FLAG_COMMAND_INVALID = 128
-"""The command held was NaN/Inf or beyond +-rated voltage."""
-FLAG_COMMAND_TIMEOUT = 256
-"""No valid command within the timeout (or none yet)."""
-FLAG_COMMAND_REFUSED = 512
-"""Since the last sample a command was refused (future seq, too old, foreign publisher)."""
 
 _FLAGS_MASK = 0xFFFFFFFF  # CylinderState.flags is a uint32
 
@@ -79,25 +77,6 @@ class Applied(NamedTuple):
     """``FLAG_*`` bits for the next published sample."""
     fresh: bool
     """The command applied was computed from the latest published sample (seq == k)."""
-
-
-def _as_int(value: object) -> int | None:
-    """An integral sequence number, or None when ``value`` is not one (NaN, 1.5, str)."""
-    if isinstance(value, bool):
-        return int(value)
-    if isinstance(value, int):
-        return value
-    if isinstance(value, float) and math.isfinite(value) and value.is_integer():
-        return int(value)
-    return None
-
-
-def _as_float(value: object) -> float:
-    """``value`` as a float, NaN when it cannot be one (huge int, str, None)."""
-    try:
-        return float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError, OverflowError):
-        return math.nan
 
 
 class ValveSide:

@@ -24,7 +24,6 @@ import argparse
 import json
 import platform
 import statistics
-import subprocess
 import sys
 import time
 from collections.abc import Sequence
@@ -37,6 +36,7 @@ from elhs_core.metrics import percentile
 from elhs_core.params import CONTROLLER_NAMES, from_mapping
 from elhs_core.runner import run_closed_loop
 from elhs_lab import benchreport
+from elhs_lab.revision import git_revision
 
 __all__ = ["bench_control_step", "bench_plant_step", "bench_realtime_factor", "main"]
 
@@ -102,16 +102,6 @@ def bench_realtime_factor(controller: str, preset: str, duration_s: float = 10.0
     return result.realtime_factor
 
 
-def _git_revision() -> str:
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=False
-        )
-        return out.stdout.strip() or "unknown"
-    except OSError:
-        return "unknown"
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="elhs_lab.bench", description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="results/bench.json")
@@ -157,7 +147,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 "python": sys.version.split()[0],
                 "machine": platform.machine(),
                 "processor_count": _cpu_count(),
-                "git_revision": _git_revision(),
+                "git_revision": git_revision(),
                 "utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
             },
         }

@@ -11,6 +11,7 @@ from elhs_core.controllers.base import FLAG_FAULT, FLAG_SAFE_COMMAND, FLAG_SATUR
 from elhs_core.estimator import Estimate
 from elhs_core.observer import EdoState
 from elhs_core.plant import GroundTruth, Measurement
+from elhs_core.sample_gate import Admission, SampleGate
 from elhs_msgs.msg import (
     ControllerStatus,
     CylinderState,
@@ -20,7 +21,7 @@ from elhs_msgs.msg import (
 )
 
 __all__ = [
-    "STATE_INVALID_FLAGS",
+    "admit_state",
     "command_flags",
     "edo_from_msg",
     "fill_command",
@@ -30,15 +31,7 @@ __all__ = [
     "fill_truth",
     "set_stamp",
     "stamp_ns",
-    "state_is_valid",
 ]
-
-STATE_INVALID_FLAGS = (
-    CylinderState.FLAG_POSITION_INVALID
-    | CylinderState.FLAG_P1_INVALID
-    | CylinderState.FLAG_P2_INVALID
-    | CylinderState.FLAG_SENSOR_FAULT
-)
 
 
 def set_stamp(stamp: Time, ns: int) -> None:
@@ -66,12 +59,16 @@ def fill_state(
     msg.flags = flags
 
 
-def state_is_valid(msg: CylinderState) -> bool:
-    return (
-        not (msg.flags & STATE_INVALID_FLAGS)
-        and math.isfinite(msg.position_m)
-        and math.isfinite(msg.p1_pa)
-        and math.isfinite(msg.p2_pa)
+def admit_state(gate: SampleGate, msg: CylinderState, trusted: bool) -> Admission:
+    """The consumer's verdict on a received state (:class:`elhs_core.sample_gate.SampleGate`)."""
+    return gate.admit(
+        msg.seq,
+        msg.position_m,
+        msg.p1_pa,
+        msg.p2_pa,
+        msg.supply_pressure_pa,
+        msg.flags,
+        trusted,
     )
 
 

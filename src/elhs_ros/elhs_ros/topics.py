@@ -39,6 +39,7 @@ __all__ = [
     "control_reader_qos",
     "diagnostics_qos",
     "recorder_qos",
+    "reliable_qos",
     "stream_publisher_qos",
 ]
 
@@ -59,37 +60,27 @@ CONTROL_READER_DEPTH = 10
 DIAGNOSTICS_DEPTH = 100
 
 
-def stream_publisher_qos() -> QoSProfile:
+def reliable_qos(depth: int) -> QoSProfile:
+    """RELIABLE, VOLATILE, KEEP_LAST ``depth``: every profile of the suite."""
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST,
-        depth=PUBLISHER_DEPTH,
+        depth=depth,
         reliability=ReliabilityPolicy.RELIABLE,
         durability=DurabilityPolicy.VOLATILE,
     )
+
+
+def stream_publisher_qos() -> QoSProfile:
+    return reliable_qos(PUBLISHER_DEPTH)
 
 
 def control_reader_qos() -> QoSProfile:
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=CONTROL_READER_DEPTH,
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.VOLATILE,
-    )
+    return reliable_qos(CONTROL_READER_DEPTH)
 
 
 def recorder_qos() -> QoSProfile:
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=PUBLISHER_DEPTH,
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.VOLATILE,
-    )
+    return reliable_qos(PUBLISHER_DEPTH)
 
 
 def diagnostics_qos() -> QoSProfile:
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=DIAGNOSTICS_DEPTH,
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.VOLATILE,
-    )
+    return reliable_qos(DIAGNOSTICS_DEPTH)
