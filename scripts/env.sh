@@ -7,7 +7,9 @@
 #     extras); otherwise the .venv built by scripts/setup.sh from the PyPI wheels.
 #     ELHS_ROS=venv forces the PyPI venv even when /opt/ros/jazzy exists.
 #  2. The colcon workspace overlay, install/setup.bash, when it has been built
-#     (not with ELHS_NO_OVERLAY=1, which scripts/setup.sh sets to build it).
+#     (not with ELHS_NO_OVERLAY=1, which scripts/colcon_build.sh sets to build it).
+#     ELHS_INSTALL_BASE=DIR overlays DIR/setup.bash instead of install/ (a tree
+#     built elsewhere, e.g. by tests/installs with a plain `colcon build`).
 #  3. DDS settings: discovery stays on this host (LOCALHOST), a default
 #     ROS_DOMAIN_ID (kept if already set) and Fast DDS as the RMW.
 #
@@ -56,9 +58,14 @@ else
     "run 'make setup'" >&2
 fi
 
-if [ -f "$_elhs_root/install/setup.bash" ] && [ -z "${ELHS_NO_OVERLAY:-}" ]; then
-  # shellcheck disable=SC1091
-  . "$_elhs_root/install/setup.bash"
+_elhs_install=${ELHS_INSTALL_BASE:-$_elhs_root/install}
+if [ -z "${ELHS_NO_OVERLAY:-}" ]; then
+  if [ -f "$_elhs_install/setup.bash" ]; then
+    # shellcheck disable=SC1091
+    . "$_elhs_install/setup.bash"
+  elif [ -n "${ELHS_INSTALL_BASE:-}" ]; then
+    echo "scripts/env.sh: ELHS_INSTALL_BASE=$ELHS_INSTALL_BASE has no setup.bash" >&2
+  fi
 fi
 
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
@@ -67,5 +74,5 @@ export RMW_IMPLEMENTATION=rmw_fastrtps_cpp
 export ELHS_ROOT="$_elhs_root"
 
 case $_elhs_opts in *u*) set -u ;; esac
-unset _elhs_root _elhs_venv _elhs_opts _elhs_d
+unset _elhs_root _elhs_venv _elhs_opts _elhs_d _elhs_install
 unset -f _elhs_prepend

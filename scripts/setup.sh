@@ -183,18 +183,7 @@ if [ -z "$colcon_reason" ]; then
 else
   log "colcon build ($colcon_reason)"
   rm -f "$colcon_stamp"
-  (
-    # The ROS environment without the overlay being built (colcon warns when a
-    # workspace's own install/ is already in the environment).
-    export ELHS_NO_OVERLAY=1
-    # shellcheck source=scripts/env.sh
-    . "$root/scripts/env.sh"
-    # colcon warns that the venv prefix in AMENT_PREFIX_PATH has no local_setup.*
-    # files: expected, the venv is a bare prefix whose environment env.sh sets.
-    colcon build --base-paths src --symlink-install \
-      --event-handlers console_start_end+ summary+ \
-      --cmake-args -DCMAKE_BUILD_TYPE=Release -DBUILD_TESTING=OFF
-  )
+  "$root/scripts/colcon_build.sh" --symlink-install
   # Did colcon really use `setup.py develop`? If setuptools lacked it, colcon
   # copied the modules; then Python edits need a rebuild too (build_inputs.sh).
   if compgen -G "$root/install/*/lib/python3*/site-packages/*.egg-link" >/dev/null; then

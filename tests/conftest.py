@@ -1,13 +1,21 @@
-"""Test the working tree: the core and node packages are imported from src/."""
+"""Test the working tree: the core and node packages are imported from src/.
+
+Fixtures shared by the multi-process tests (tests/ros, tests/installs): the
+environment of a ROS child process.
+"""
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
+
+import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 for pkg in (
     "elhs_core",
+    "elhs_lab",
     "elhs_ros",
     "elhs_plant_sim",
     "elhs_controller",
@@ -17,3 +25,39 @@ for pkg in (
     path = str(ROOT / "src" / pkg)
     if path not in sys.path:
         sys.path.insert(0, path)
+
+
+def _ros_env(domain: int) -> dict[str, str]:
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(domain)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["RMW_IMPLEMENTATION"] = "rmw_fastrtps_cpp"
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+@pytest.fixture
+def ros_child_env() -> dict[str, str]:
+    """Environment for ROS child processes: this host only, a domain of their own.
+
+    The domain ID is derived from the pid so that parallel runs (two checkouts, a
+    developer and CI) do not see each other; it avoids the ID of the calling
+    shell, where a development session may be running. 10..100 keeps Fast DDS's
+    ports below the Linux ephemeral range.
+    """
+    taken = os.environ.get("ROS_DOMAIN_ID")
+    domain = 10 + os.getpid() % 91
+    if str(domain) == taken:
+        domain = 10 + (domain - 9) % 91
+    return _ros_env(domain)
+
+
+@pytest.fixture(scope="module")
+def ros_module_env() -> dict[str, str]:
+    """As ``ros_child_env``, for a module-scoped run: a domain of its own, offset so it
+    differs from the function-scoped one of the same pytest process."""
+    taken = {os.environ.get("ROS_DOMAIN_ID"), str(10 + os.getpid() % 91)}
+    domain = 10 + (os.getpid() + 45) % 91
+    while str(domain) in taken:
+        domain = 10 + (domain - 9) % 91
+    return _ros_env(domain)
