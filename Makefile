@@ -27,11 +27,8 @@ SETUP_STAMP := install/.elhs-colcon-stamp
 BUILD_INPUTS := $(shell scripts/build_inputs.sh)
 SIM_ARGS = --controller $(CONTROLLER) --trajectory $(TRAJECTORY) --duration $(DURATION) \
 	--preset $(PRESET) --out $(OUT)
-# make run: the controller default is the orchestrator's (gismc_ppc when the core has it,
-# else gismc_ppc_paper) unless CONTROLLER is given on the command line or environment.
-RUN_ARGS = $(if $(filter command line environment,$(origin CONTROLLER)),--controller $(CONTROLLER)) \
-	--trajectory $(TRAJECTORY) --duration $(DURATION) --preset $(PRESET) --mode $(MODE) \
-	--out $(RUNS) $(if $(COMPOSE),--compose)
+RUN_ARGS = --controller $(CONTROLLER) --trajectory $(TRAJECTORY) --duration $(DURATION) \
+	--preset $(PRESET) --mode $(MODE) --out $(RUNS) $(if $(COMPOSE),--compose)
 
 .PHONY: help setup run sim test lint bench tune compare lock clean distclean
 
@@ -39,11 +36,11 @@ help:
 	@echo "make setup   create/refresh .venv and build src/ with colcon (idempotent)"
 	@echo "make sim     offline closed-loop simulation (CONTROLLER=$(CONTROLLER)"
 	@echo "             TRAJECTORY=$(TRAJECTORY) DURATION=$(DURATION) PRESET=$(PRESET) OUT=$(OUT))"
-	@echo "make run     the ROS node suite, one run recorded to MCAP (CONTROLLER, TRAJECTORY,"
-	@echo "             DURATION, PRESET, MODE=lockstep|realtime, COMPOSE=1, RUNS=$(RUNS))"
+	@echo "make run     the ROS node suite, one run recorded to MCAP (CONTROLLER=$(CONTROLLER),"
+	@echo "             TRAJECTORY, DURATION, PRESET, MODE=$(MODE)|realtime, COMPOSE=1, RUNS=$(RUNS))"
 	@echo "make lint    ruff check, ruff format --check, mypy (strict) on elhs_core and the ROS packages"
 	@echo "make test    lint, then pytest tests/"
-	@echo "make bench   benchmarks -> results/bench.json"
+	@echo "make bench   benchmarks -> results/bench.json, docs/benchmarks-results.md"
 	@echo "make lock    regenerate requirements/lock.txt from requirements/ros-jazzy.txt"
 	@echo "make clean   remove build/ install/ log/ (keeps .venv); distclean: also .venv"
 
@@ -85,11 +82,13 @@ test: $(SETUP_STAMP)
 	$(WITH_ENV) python -m pytest tests -q
 
 bench: $(SETUP_STAMP)
-	@echo "==> bench -> results/bench.json"
+	@echo "==> bench -> results/bench.json, docs/benchmarks-results.md"
 	@mkdir -p results
-	$(WITH_ENV) python -m elhs_lab.bench --out results/bench.json
-	@echo "==> bench: node suite in real time -> results/bench.json"
-	$(WITH_ENV) python -m elhs_bringup.bench --out results/bench.json
+	$(WITH_ENV) python -m elhs_lab.bench --out results/bench.json \
+		--markdown docs/benchmarks-results.md
+	@echo "==> bench: node suite in real time -> results/bench.json, docs/benchmarks-results.md"
+	$(WITH_ENV) python -m elhs_bringup.bench --out results/bench.json \
+		--markdown docs/benchmarks-results.md
 
 tune: $(SETUP_STAMP)
 	@echo "==> tune: every compared controller, same method and budget -> config/tuned_gains.yaml"

@@ -3,12 +3,19 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import Any
 
+import numpy as np
 import pytest
 
+from elhs_core.metrics import TrackingMetrics
+from elhs_core.params import SuiteParams
+from elhs_core.runner import RunResult
+from elhs_lab import tuning
 from elhs_lab.compare import render_results, run_one
 from elhs_lab.experiments import COMPARED, EXPERIMENTS, experiment_params, load_tuned_gains
-from elhs_lab.tuning import TUNABLE, evaluate, start_values, tune
+from elhs_lab.tuning import DIVERGED_COST_MM, TUNABLE, evaluate, start_values, tune
 
 
 @pytest.fixture(scope="module")
@@ -57,9 +64,34 @@ def test_tuning_starts_from_the_published_gains_and_spends_its_budget() -> None:
     assert math.isfinite(result.cost_mm)
 
 
-def test_a_diverging_gain_set_costs_more_the_earlier_it_diverges() -> None:
-    slow = evaluate("asmc", start_values("asmc"), scale=0.1)
-    assert slow >= 1000.0  # Table 2's ASMC diverges on the bench plant
+def _runs_cut_at(fraction: float | None) -> Callable[..., RunResult]:
+    """A stand-in for run_closed_loop: every run ends at ``fraction`` of its samples,
+    reported diverged (``None``: runs to the end with 1 mm of error, not diverged)."""
+
+    def run(params: SuiteParams, **_: Any) -> RunResult:
+        n = round(params.loop.duration_s * params.loop.rate_hz)
+        k = n if fraction is None else int(fraction * n)
+        error = 1e-3 if fraction is None else math.nan
+        metrics = TrackingMetrics(error, error, error, 0.0, 0.1, 0.0, k / n, fraction is not None)
+        series = {"t_s": np.arange(k) / params.loop.rate_hz}
+        return RunResult(params, series, metrics, wall_time_s=1.0)
+
+    return run
+
+
+def test_a_diverging_gain_set_costs_more_the_earlier_it_diverges(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # Table 2's ASMC diverges on the bench plant: a real evaluation costs at least the
+    # diverged cost
+    assert evaluate("asmc", start_values("asmc"), scale=0.1) >= DIVERGED_COST_MM
+    # the same evaluation with every run diverging at 10 %, 50 %, 90 % of its samples
+    costs = []
+    for fraction in (0.1, 0.5, 0.9, None):
+        monkeypatch.setattr(tuning, "run_closed_loop", _runs_cut_at(fraction))
+        costs.append(evaluate("asmc", start_values("asmc")))
+    early, middle, late, stable = costs
+    assert early > middle > late >= DIVERGED_COST_MM > stable
 
 
 def test_results_page_marks_diverged_runs_and_bolds_the_best() -> None:

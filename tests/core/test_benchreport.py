@@ -1,0 +1,40 @@
+"""The generated benchmark page: every measured key shows, nothing is invented."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from elhs_lab.benchreport import main, render
+
+RESULTS = {
+    "control_step_us_median": 41.26,
+    "control_step_us_p99": 60.0,
+    "control_step_us": {"pid": {"median": 5.0, "p99": 7.5, "max": 30.0, "samples": 1.0}},
+    "plant_kernel_compiled": True,
+    "core_bench_context": {"python": "3.11.7", "git_revision": "abc1234"},
+    "state_to_command_latency_us_p99": 987.65,
+    "cpu_percent_per_process": {"plant_sim": 50.0, "edo_controller": 41.5},
+    "suite_variants": {"separate_processes": {"fresh_command_ratio": 0.98123}},
+}
+
+
+def test_page_shows_each_measured_value_and_where_it_came_from() -> None:
+    page = render(RESULTS)
+    assert "do not edit by hand" in page
+    assert "| 41.3 | us | `control_step_us_median` |" in page
+    assert "| 987.6 | us | `state_to_command_latency_us_p99` |" in page
+    assert "plant_sim 50, edo_controller 41.5" in page
+    assert "| `pid` | 5.0 | 7.5 | 30.0 |" in page
+    assert "| separate_processes |" in page and "0.981" in page
+    assert "git_revision abc1234" in page
+    # keys that were not measured get no row
+    assert "plant_step_us_median" not in page and "rmse_lockstep_mm" not in page
+
+
+def test_empty_results_say_so_and_cli_renders_a_file(tmp_path: Path) -> None:
+    assert render({}).count("Not measured yet: run `make bench`.") == 2
+    src = tmp_path / "bench.json"
+    src.write_text(json.dumps(RESULTS))
+    assert main([str(src), str(tmp_path / "page.md")]) == 0
+    assert (tmp_path / "page.md").read_text() == render(RESULTS)
