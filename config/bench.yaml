@@ -38,6 +38,9 @@
       load_force_n: 100.0
       load_amplitude_n: 200.0
       load_frequency_hz: 0.3
+      load_impulse_n: 0.0
+      load_impulse_start_s: 0.0
+      load_impulse_duration_s: 0.0
       end_stops: true
       stroke_min_m: -0.0025
       stroke_max_m: 0.0225
@@ -100,13 +103,16 @@
         kappa0: 10.0
         kappa1: 5.0
         kappa2: 60.0
-        kappa10: 5.0
+        kappa10: 100.0
         reaching_exponent: 0.5
         observer_bandwidth_rad_s: 120.0
         valve_bandwidth_hz: 60.0
         valve_damping: 0.7
         preview: true
         observer_valve_model: true
+        funnel_restart: true
+        restart_threshold: 0.9
+        restart_fill: 0.5
       gismc_ppc_paper:
         kappa0: 5.0
         kappa1: 35.0

@@ -135,11 +135,18 @@ def test_a_raw_20mm_step_cannot_stay_inside_rho() -> None:
 
 
 class _Ramp:
-    def __init__(self, x0: float, v: float) -> None:
-        self.x0, self.v = x0, v
+    """Rest, then a ramp of velocity v that passes x_mid at t_end: the rod is mid-stroke
+    (away from the end stops) when the loop is linearised at t_end."""
+
+    def __init__(self, x_mid: float, v: float, t_end: float) -> None:
+        self.x_mid, self.v, self.t_end = x_mid, v, t_end
+        self.ramp_s = min(0.5, 0.008 / abs(v)) if v else 0.0
+        self.x0 = x_mid - v * self.ramp_s
 
     def sample(self, t: float) -> tuple[float, float, float, float]:
-        return (self.x0 + self.v * t, self.v, 0.0, 0.0)
+        if t < self.t_end - self.ramp_s:
+            return (self.x0, 0.0, 0.0, 0.0)
+        return (self.x_mid + self.v * (t - self.t_end), self.v, 0.0, 0.0)
 
 
 PLANT_STATES = ("x", "v", "p1", "p2", "spool", "spool_rate")
@@ -156,6 +163,7 @@ LAW_SCALES = {
 
 
 def _closed_loop(velocity: float, load: bool) -> tuple[object, Controller]:
+    ramp = _Ramp(0.010, velocity, 6.0)
     params = from_mapping(
         {
             "preset": "bench",
@@ -165,19 +173,22 @@ def _closed_loop(velocity: float, load: bool) -> tuple[object, Controller]:
             "plant.adc_bits": 0,
             "plant.load": load,
             "plant.load_amplitude_n": 0.0,
-            "plant.initial_position_m": 0.010,
+            "plant.initial_position_m": ramp.x0,
         }
     )
     plant = make_plant(params)
     law = GismcLaw(params.model, params.controller.gismc_ppc, params.loop.period_s)
     ppf = PrescribedPerformance(params.ppf)
-    ctl = Controller("gismc_ppc", law, _Ramp(0.010, velocity), ppf, 10.0)
+    ctl = Controller("gismc_ppc", law, ramp, ppf, 10.0)
     edo = EdoState(0.0, 0.0, 0.0, 0.0, 0.0)
     # settle onto the operating point (p(t) and rho(t) decay away)
     for _ in range(6000):
         y = plant.measure()
         out = ctl.compute(y.t_s, y.position_m, y.p1_pa - y.p2_pa, 0.0, 0.0, edo)
         plant.step(out.command_v)
+    # linearised mid-stroke, tracking, not against an end stop
+    assert params.plant.stroke_min_m + 5e-3 < plant.x < params.plant.stroke_max_m - 5e-3
+    assert abs(plant.v - velocity) < 0.2 * abs(velocity) + 1e-3
     return plant, ctl
 
 

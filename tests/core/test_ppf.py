@@ -44,3 +44,15 @@ def test_restart_resets_the_funnel() -> None:
     ppf = PrescribedPerformance(PpfParams())
     ppf.restart(4.0)
     assert ppf.rho(4.0) == pytest.approx(PpfParams().rho0_m)
+
+
+def test_restart_from_a_given_width_decays_to_rho_inf() -> None:
+    p = PpfParams()
+    ppf = PrescribedPerformance(p)
+    ppf.restart(5.0, 0.004)
+    assert ppf.rho(5.0) == pytest.approx(0.004)
+    assert ppf.rho(5.5) == pytest.approx((0.004 - p.rho_inf_m) * math.exp(-1.0) + p.rho_inf_m)
+    ppf.restart(6.0, 0.5 * p.rho_inf_m)  # at or below rho_inf: just above it
+    assert p.rho_inf_m < ppf.rho(6.0) < p.rho_inf_m * 1.001
+    ppf.restart(7.0)
+    assert ppf.rho(7.0) == pytest.approx(p.rho0_m)

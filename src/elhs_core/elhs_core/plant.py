@@ -81,6 +81,10 @@ class PlantParams:
     load_force_n: float = param(100.0, "constant part F0 of the load", "N")
     load_amplitude_n: float = param(200.0, "amplitude F1 of the load", "N", ge=0)
     load_frequency_hz: float = param(0.3, "frequency f of the load", "Hz", ge=0)
+    # a rectangular load impulse (an impact), opposing positive x; 0 N: none
+    load_impulse_n: float = param(0.0, "force of a rectangular load impulse (0: none)", "N")
+    load_impulse_start_s: float = param(0.0, "start of the load impulse", "s", ge=0)
+    load_impulse_duration_s: float = param(0.0, "duration of the load impulse", "s", ge=0)
     # stroke (25 mm) and end stops; references of 0..20 mm sit 2.5 mm inside each end
     end_stops: bool = param(False, "stiff end stops at the stroke ends")
     stroke_min_m: float = param(-0.0025, "lower end of the stroke", "m")
@@ -204,10 +208,7 @@ class Plant:
     # -- forces -------------------------------------------------------------
     def load_force(self, t: float) -> float:
         """External load force opposing positive x (part of d in eq. 1)."""
-        c = self._c
-        if c[K.LOAD] == 0.0:
-            return 0.0
-        return float(c[K.F0] + c[K.F1] * math.sin(c[K.W_LOAD] * t))
+        return float(K.load(t, self._c))
 
     def friction_force(self, v: float) -> float:
         """Coulomb + Stribeck friction beyond eq. 1's viscous B v (part of d)."""
@@ -362,6 +363,9 @@ def _constants(
         f0=p.load_force_n,
         f1=p.load_amplitude_n,
         w_load=2.0 * math.pi * p.load_frequency_hz,
+        imp_f=p.load_impulse_n,
+        imp_t0=p.load_impulse_start_s,
+        imp_t1=p.load_impulse_start_s + p.load_impulse_duration_s,
         h=h,
         substeps=p.substeps,
         ah0=half[0][0],

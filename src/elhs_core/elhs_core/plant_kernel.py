@@ -14,14 +14,15 @@ import os
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["JIT", "advance", "derivatives", "friction", "native", "pack"]
+__all__ = ["JIT", "advance", "derivatives", "friction", "load", "native", "pack"]
 
 # indices into the constants tuple
 TWO, M_INV, AREA, DAMP, BETA, PS, PR, C0, KT, KV, C_L, V0, X_C = range(13)
 FRIC, FC, FS_FC, INV_VS, INV_VEPS, SPOOL, STOPS, X_LO, X_HI = range(13, 22)
 LOAD, F0, F1, W_LOAD, H, SUBSTEPS = range(22, 28)
 AH0, AH1, BH0, AF0, AF1, AF2, AF3, BF0, BF1 = range(28, 37)
-N_CONSTANTS = 37
+IMP_F, IMP_T0, IMP_T1 = range(37, 40)
+N_CONSTANTS = 40
 
 
 def pack(**values: float) -> tuple[float, ...]:
@@ -47,6 +48,15 @@ def native(constants: tuple[float, ...]) -> Any:
 
         return np.array(constants, dtype=np.float64)
     return constants
+
+
+def _load(t: float, c: tuple[float, ...]) -> float:
+    """External load force at time t (N): F0 + F1 sin(w t) when on, plus the
+    rectangular load impulse IMP_F over [IMP_T0, IMP_T1)."""
+    f = c[F0] + c[F1] * math.sin(c[W_LOAD] * t) if c[LOAD] != 0.0 else 0.0
+    if c[IMP_F] != 0.0 and c[IMP_T0] <= t < c[IMP_T1]:
+        f += c[IMP_F]
+    return f
 
 
 def _friction(v: float, c: tuple[float, ...]) -> float:
@@ -116,7 +126,7 @@ def _advance(
     spool_dyn = c[SPOOL] != 0.0
     for _ in range(n):
         # one load evaluation per sub-step is ample for a load below 10 Hz
-        f_load = c[F0] + c[F1] * math.sin(c[W_LOAD] * (t + hh)) if c[LOAD] != 0.0 else 0.0
+        f_load = _load(t + hh, c)
         if spool_dyn:
             xs_mid = c[AH0] * xs + c[AH1] * xs_rate + c[BH0] * u_n
             xs_end = c[AF0] * xs + c[AF1] * xs_rate + c[BF0] * u_n
@@ -172,16 +182,18 @@ def _compile(fn: Callable[..., Any]) -> Callable[..., Any]:
 
 
 JIT = False
+load: Callable[[float, tuple[float, ...]], float] = _load
 friction: Callable[[float, tuple[float, ...]], float] = _friction
 derivatives: Callable[..., tuple[float, float, float]] = _derivatives
 advance: Callable[..., tuple[float, float, float, float, float, float]] = _advance
 
 if os.environ.get("ELHS_JIT", "1") != "0":
     try:
+        _load = _compile(_load)
         _friction = _compile(_friction)
         _derivatives = _compile(_derivatives)
         _advance = _compile(_advance)
-        friction, derivatives, advance = _friction, _derivatives, _advance
+        load, friction, derivatives, advance = _load, _friction, _derivatives, _advance
         JIT = True
     except ImportError:  # numba missing: the same functions, interpreted
         pass

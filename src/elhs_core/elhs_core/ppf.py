@@ -63,19 +63,30 @@ class PrescribedPerformance:
     def __init__(self, params: PpfParams) -> None:
         self.params = params
         self.t0 = 0.0
+        self.rho0_m = params.rho0_m  # width at t0: params.rho0_m, or a restart's width
         self._at = math.nan  # the last time evaluated, with its rho and rho'
         self._rho = self._rho_dot = math.nan
 
-    def restart(self, t_s: float) -> None:
-        """Start the funnel again at ``t_s`` (used at a square wave's jumps)."""
+    def restart(self, t_s: float, rho0_m: float | None = None) -> None:
+        """Start the funnel again at ``t_s``: rho(t) = (rho0 - rho_inf) e^{-l (t - t_s)} + rho_inf.
+
+        ``rho0_m`` is the new initial width (default ``params.rho0_m``); a width at
+        or below rho_inf is raised to just above it, so the funnel still narrows
+        to rho_inf (eq. 22 needs rho0 > rho_inf).
+        """
+        p = self.params
+        width = p.rho0_m if rho0_m is None else rho0_m
+        if not width > p.rho_inf_m:  # also catches NaN
+            width = p.rho_inf_m * (1.0 + 1e-9)
         self.t0 = t_s
+        self.rho0_m = width
         self._at = math.nan
 
     def _evaluate(self, t_s: float) -> None:
         # one control step asks for rho(t) several times: compute it once
         if t_s != self._at:
             p = self.params
-            decay = (p.rho0_m - p.rho_inf_m) * math.exp(-p.rate_1_s * (t_s - self.t0))
+            decay = (self.rho0_m - p.rho_inf_m) * math.exp(-p.rate_1_s * (t_s - self.t0))
             self._rho = decay + p.rho_inf_m
             self._rho_dot = -p.rate_1_s * decay
             self._at = t_s

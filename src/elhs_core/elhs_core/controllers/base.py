@@ -14,6 +14,7 @@ __all__ = [
     "FLAG_FAULT",
     "FLAG_INVALID_STATE",
     "FLAG_PPF_BOUNDARY",
+    "FLAG_PPF_RESTART",
     "FLAG_SAFE_COMMAND",
     "FLAG_SATURATED",
     "FLAG_STALE_STATE",
@@ -32,6 +33,9 @@ FLAG_PPF_BOUNDARY = 4
 FLAG_STALE_STATE = 8
 FLAG_INVALID_STATE = 16
 FLAG_SAFE_COMMAND = 32
+# The law restarted its funnel this step (issue 9 section 2); elhs_msgs/ControllerStatus
+# is to carry the same bit as FLAG_PPF_RESTART=64.
+FLAG_PPF_RESTART = 64
 
 
 class LawInputs(NamedTuple):
@@ -56,6 +60,7 @@ class LawOutput(NamedTuple):
     z1: float = math.nan
     sliding_variable: float = math.nan
     ppf_hit: bool = False
+    ppf_restart: bool = False  # the law restarted the funnel this step
 
 
 class ControlLaw(Protocol):
@@ -174,6 +179,9 @@ class Controller:
             flags |= FLAG_SATURATED
         if out.ppf_hit:
             flags |= FLAG_PPF_BOUNDARY
+        if out.ppf_restart:
+            flags |= FLAG_PPF_RESTART
+            upper, lower = self.ppf.bounds(t_s)  # report the funnel the law now uses
         self.law.applied(u_sat)
         self.last_command_v = u_sat
         return ControlOutput(

@@ -23,6 +23,15 @@ documented changes, measured in docs/paper-errata.md:
    - The feed-forward previews the reference by the valve's lag, tau = 2 zeta / omega_v
      + dt / 2.
 
+4. **Funnel restart.** When e / rho reaches ``restart_threshold`` of its bound (a raw
+   step, a load impact, a glitch, a re-arm away from the reference), the funnel
+   restarts at the current error (rho(t_r) = |e| / (restart_fill zeta)) and the
+   surface is made global again (p(t_r) = z1(t_r)); the step is flagged
+   FLAG_PPF_RESTART. Without it the guard of eq. 25 pins xi at the boundary and the
+   law locks into a +-3 V bang-bang limit cycle. kappa10 (5 1/s in Table 2 for
+   the printed law) is 100 1/s here: p(t) sets how fast the error leaves a
+   (re)start, and 5 1/s took 0.3 s to recover from a 2 mm step.
+
 The law, with xi = e / rho, J = dz1/dxi = (1/(zeta_d + xi) + 1/(zeta_u - xi)) / 2 and
 sig^a(s) = |s|^a sign(s):
 
@@ -42,6 +51,7 @@ from typing import ClassVar
 
 from elhs_core import schema
 from elhs_core.controllers.base import LawInputs, LawOutput
+from elhs_core.errors import ParameterError
 from elhs_core.model import ModelParams
 from elhs_core.ppf import PrescribedPerformance
 from elhs_core.schema import param
@@ -60,7 +70,11 @@ class GismcGains:
     kappa1: float = param(5.0, "finite-time reaching gain", "1/s", ge=0, runtime=True)
     kappa2: float = param(60.0, "linear reaching gain", "1/s", gt=0, runtime=True)
     kappa10: float = param(
-        5.0, "decay rate of p(t) of the global surface", "1/s", gt=0, runtime=True
+        100.0,
+        "decay rate of p(t) of the global surface: the recovery rate from a (re)start",
+        "1/s",
+        gt=0,
+        runtime=True,
     )
     reaching_exponent: float = param(
         0.5, "exponent of sig^a(s) in the reaching law (0: sign)", ge=0, le=1, runtime=True
@@ -74,9 +88,28 @@ class GismcGains:
     valve_damping: float = param(0.7, "damping ratio of that valve model", gt=0, runtime=True)
     preview: bool = param(True, "reference preview over the valve's lag", runtime=True)
     observer_valve_model: bool = param(True, "the observer carries the valve model", runtime=True)
+    funnel_restart: bool = param(
+        True, "restart the funnel from the current error when the error reaches it", runtime=True
+    )
+    restart_threshold: float = param(
+        0.9, "restart when e / rho reaches this fraction of its bound", gt=0, lt=1, runtime=True
+    )
+    restart_fill: float = param(
+        0.5,
+        "the restarted funnel puts the error at this fraction of its bound",
+        gt=0,
+        lt=1,
+        runtime=True,
+    )
 
     def __post_init__(self) -> None:
         schema.validate(self)
+        if self.restart_fill >= self.restart_threshold:
+            raise ParameterError(
+                "controller.gismc_ppc.restart_fill",
+                self.restart_fill,
+                f"must be < controller.gismc_ppc.restart_threshold ({self.restart_threshold})",
+            )
 
 
 class GismcLaw:
@@ -125,6 +158,7 @@ class GismcLaw:
             self.x_hat = x_pred + self._l1 * innovation
             self.d_hat += self._l2 * innovation
         e = y - x.r
+        restarted = g.funnel_restart and self._restart_if_reached(x.t_s, e, ppf)
         rho = ppf.rho(x.t_s)
         rho_dot = ppf.rho_dot(x.t_s)
         tr = ppf.transform(x.t_s, e, 0.0)
@@ -146,7 +180,31 @@ class GismcLaw:
         )
         u = v_cmd / self.b(v_cmd, pl)
         self.z1_integral += tr.z1 * dt
-        return LawOutput(u, tr.z1, s, tr.at_boundary)
+        return LawOutput(u, tr.z1, s, tr.at_boundary, restarted)
+
+    def _restart_if_reached(self, t_s: float, e: float, ppf: PrescribedPerformance) -> bool:
+        """Restart the funnel when e / rho reaches ``restart_threshold`` of its bound.
+
+        Deviation from the paper (issue 9, section 2): eq. 22-25 assume the error
+        starts and stays inside the funnel. A raw step, a load impact, a sensor
+        glitch or a re-arm away from the reference puts it outside; the guard of
+        eq. 25 then pins xi at the boundary, where dz1/dxi ~ 1 / (2 margin) and the
+        law becomes a bang-bang limit cycle of about +-3 V (measured in
+        docs/paper-errata.md). As in the prescribed-performance literature, the
+        funnel is restarted at the current error: rho(t_r) = |e| / (fill * zeta),
+        decaying as eq. 22 from there, and the surface is made global again
+        (integral cleared, p(t_r) = z1(t_r) so s(t_r) = 0, eq. 26-27).
+        """
+        g = self.gains
+        p = ppf.params
+        xi = e / ppf.rho(t_s)
+        bound = p.zeta_u if xi >= 0.0 else p.zeta_d
+        if not abs(xi) >= g.restart_threshold * bound:
+            return False
+        ppf.restart(t_s, abs(e) / (g.restart_fill * bound))
+        self.z1_integral = 0.0
+        self.p0 = None
+        return True
 
     def applied(self, command_v: float) -> None:
         """Advance the valve model with the command actually sent (after saturation)."""
