@@ -29,6 +29,13 @@
       spool_dynamics: true
       spool_natural_frequency_hz: 60.0
       spool_damping_ratio: 0.7
+      valve_null: true
+      valve_overlap_v: 0.02
+      valve_threshold_v: 0.01
+      valve_hysteresis_v: 0.005
+      valve_null_bias_v: 0.02
+      dac_bits: 16
+      io_latency_samples: 1
       friction: true
       coulomb_friction_n: 30.0
       static_friction_n: 50.0

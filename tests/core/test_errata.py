@@ -171,6 +171,11 @@ def _closed_loop(velocity: float, load: bool) -> tuple[object, Controller]:
             "plant.position_noise_m": 0.0,
             "plant.pressure_noise_pa": 0.0,
             "plant.adc_bits": 0,
+            # the smooth loop: the null region (threshold, play, overlap) has no
+            # Jacobian, and the I/O latency's pipe is a state this map leaves out
+            "plant.valve_null": False,
+            "plant.dac_bits": 0,
+            "plant.io_latency_samples": 0,
             "plant.load": load,
             "plant.load_amplitude_n": 0.0,
             "plant.initial_position_m": ramp.x0,

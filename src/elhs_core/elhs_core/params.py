@@ -166,6 +166,9 @@ _PRESET_SPEC = schema.Spec("parameter preset: the defaults of every section", ch
 _BENCH_PLANT = PlantParams(
     hydraulic_model="two_chamber",
     spool_dynamics=True,
+    valve_null=True,
+    dac_bits=16,
+    io_latency_samples=1,
     friction=True,
     load=True,
     end_stops=True,
@@ -179,9 +182,10 @@ def preset(name: str) -> SuiteParams:
     """The defaults of a preset.
 
     ``paper``: eq. 1 exactly (load-pressure model, no realism term, no noise).
-    ``bench``: two chambers, D633-class spool dynamics, Coulomb/Stribeck
-    friction, an external load, end stops, 1 um position and 20 kPa pressure
-    noise, 16-bit ADC quantisation.
+    ``bench``: two chambers, D633-class spool dynamics and null region (overlap,
+    threshold, hysteresis, null bias), a 16-bit DAC and one sample of I/O latency
+    on the command, Coulomb/Stribeck friction, an external load, end stops, 1 um
+    position and 20 kPa pressure noise, 16-bit ADC quantisation.
     """
     schema.check_value("preset", str, _PRESET_SPEC, name)
     if name == "paper":

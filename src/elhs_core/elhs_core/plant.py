@@ -11,17 +11,19 @@ Two hydraulic models share one integrator:
   coefficient sqrt(2) k_t).
 
 Realism terms (each switchable, see :class:`PlantParams`): servo-valve spool
-dynamics (second order, integrated exactly per sub-step), Coulomb/Stribeck
-friction, an external load force, inelastic end stops, sensor noise and ADC
-quantisation. The hydraulic natural frequency of Table 1 is about 274 Hz, so the
-integrator takes ``substeps`` RK4 steps per control period (explicit Euler at
-1 ms diverges).
+dynamics (second order, integrated exactly per sub-step), the valve's null region
+(spool overlap, threshold, hysteresis, null bias), DAC quantisation and I/O
+latency of the command, Coulomb/Stribeck friction, an external load force and a
+load impulse, inelastic end stops, sensor noise and ADC quantisation. The hydraulic
+natural frequency of Table 1 is about 274 Hz, so the integrator takes ``substeps``
+RK4 steps per control period (explicit Euler at 1 ms diverges).
 """
 
 from __future__ import annotations
 
 import math
 import random
+from collections import deque
 from dataclasses import dataclass, fields
 from typing import ClassVar, NamedTuple
 
@@ -70,6 +72,29 @@ class PlantParams:
     spool_dynamics: bool = param(False, "second-order spool dynamics (else spool = command)")
     spool_natural_frequency_hz: float = param(60.0, "spool natural frequency", "Hz", gt=0)
     spool_damping_ratio: float = param(0.7, "spool damping ratio", gt=0)
+    # the valve's null region (D633-class estimates, docs/comparison.md): the command
+    # passes a null bias, a threshold and a hysteresis (play) before the spool, and
+    # the spool's overlap (dead band) meters no flow
+    valve_null: bool = param(
+        False, "null region of the valve: overlap, threshold, hysteresis, null bias"
+    )
+    valve_overlap_v: float = param(
+        0.02, "spool overlap (dead band) in command volts: no flow below it", "V", ge=0
+    )
+    valve_threshold_v: float = param(
+        0.01, "threshold: a command change smaller than this does not move the spool", "V", ge=0
+    )
+    valve_hysteresis_v: float = param(
+        0.005, "hysteresis (width of the play between command and spool)", "V", ge=0
+    )
+    valve_null_bias_v: float = param(0.02, "null bias added to the command", "V")
+    # the DAQ's output side: DAC quantisation and I/O latency of the command
+    dac_bits: int = param(
+        0, "DAC resolution of the command over +-rated (0: none)", ge=8, zero_or=True
+    )
+    io_latency_samples: int = param(
+        0, "control periods between a command and the valve receiving it", ge=0
+    )
     # friction beyond the viscous term of eq. 1 (Coulomb + Stribeck, tanh-smoothed)
     friction: bool = param(False, "Coulomb and Stribeck friction beyond eq. 1's viscous term")
     coulomb_friction_n: float = param(30.0, "Coulomb friction force", "N", ge=0)
@@ -187,6 +212,7 @@ class Plant:
         self._rng = random.Random(p.noise_seed)
         self._q_pos = p.position_range_m / 2**p.adc_bits if p.adc_bits else 0.0
         self._q_p = p.pressure_range_pa / 2**p.adc_bits if p.adc_bits else 0.0
+        self._q_dac = 2.0 * p.rated_voltage_v / 2**p.dac_bits if p.dac_bits else 0.0
         self.reset()
 
     def reset(self) -> None:
@@ -203,6 +229,10 @@ class Plant:
         self.spool = 0.0  # normalised spool position, -1..1
         self.spool_rate = 0.0
         self.u_applied = 0.0
+        # valve electronics: the threshold's held command and the play's output (V)
+        self._held_v = 0.0
+        self._play_v = 0.0
+        self._pending = deque([0.0] * p.io_latency_samples)  # commands in the DAQ's pipe
         self._rng.seed(p.noise_seed)
 
     # -- forces -------------------------------------------------------------
@@ -221,12 +251,18 @@ class Plant:
         A non-finite command is applied as 0 V (the valve's safe command); the
         command is limited to +- rated voltage, as the valve amplifier does.
         """
-        rated = self.params.rated_voltage_v
+        p = self.params
+        rated = p.rated_voltage_v
         if not math.isfinite(u_v):
             u_v = 0.0
         u_v = max(-rated, min(rated, u_v))
+        if self._q_dac:
+            u_v = round(u_v / self._q_dac) * self._q_dac
+        if p.io_latency_samples:
+            self._pending.append(u_v)
+            u_v = self._pending.popleft()
         self.u_applied = u_v
-        u_n = u_v / rated
+        u_n = self._valve_electronics(u_v) / rated
         two = self._two_chamber
         pa, pb = (self.p1, self.p2) if two else (self.pl, 0.0)
         xs, rate = (self.spool, self.spool_rate) if self.params.spool_dynamics else (u_n, 0.0)
@@ -239,6 +275,28 @@ class Plant:
         self.spool, self.spool_rate = xs, rate
         self.seq += 1
         self.t_s = self.seq * self.dt_s
+
+    def _valve_electronics(self, u_v: float) -> float:
+        """The command the spool follows: null bias, then threshold, then hysteresis.
+
+        Threshold: the valve ignores a change of its input smaller than
+        ``valve_threshold_v`` (it holds the last command it moved for). Hysteresis:
+        a play of width ``valve_hysteresis_v`` between that and the spool command, so
+        up and down sweeps differ by that width. The overlap acts on the spool's
+        metering edges (plant_kernel).
+        """
+        p = self.params
+        if not p.valve_null:
+            return u_v
+        u_v += p.valve_null_bias_v
+        if abs(u_v - self._held_v) >= p.valve_threshold_v:
+            self._held_v = u_v
+        half = 0.5 * p.valve_hysteresis_v
+        if self._held_v > self._play_v + half:
+            self._play_v = self._held_v - half
+        elif self._held_v < self._play_v - half:
+            self._play_v = self._held_v + half
+        return max(-p.rated_voltage_v, min(p.rated_voltage_v, self._play_v))
 
     # -- outputs --------------------------------------------------------------
     @property
@@ -366,6 +424,7 @@ def _constants(
         imp_f=p.load_impulse_n,
         imp_t0=p.load_impulse_start_s,
         imp_t1=p.load_impulse_start_s + p.load_impulse_duration_s,
+        overlap=p.valve_overlap_v / rated if p.valve_null else 0.0,
         h=h,
         substeps=p.substeps,
         ah0=half[0][0],

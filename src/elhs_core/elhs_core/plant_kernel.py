@@ -21,8 +21,8 @@ TWO, M_INV, AREA, DAMP, BETA, PS, PR, C0, KT, KV, C_L, V0, X_C = range(13)
 FRIC, FC, FS_FC, INV_VS, INV_VEPS, SPOOL, STOPS, X_LO, X_HI = range(13, 22)
 LOAD, F0, F1, W_LOAD, H, SUBSTEPS = range(22, 28)
 AH0, AH1, BH0, AF0, AF1, AF2, AF3, BF0, BF1 = range(28, 37)
-IMP_F, IMP_T0, IMP_T1 = range(37, 40)
-N_CONSTANTS = 40
+IMP_F, IMP_T0, IMP_T1, OVERLAP = range(37, 41)
+N_CONSTANTS = 41
 
 
 def pack(**values: float) -> tuple[float, ...]:
@@ -73,8 +73,13 @@ def _derivatives(
     """(v', pa', pb') of eq. 1 (pa = P_L, pb unused) or of the two-chamber model (P1, P2).
 
     ``spool`` is the normalised spool position (-1..1); the valve's flow
-    coefficient is per rated volt, so ``KT * spool`` is k_t u of eq. 1.
+    coefficient is per rated volt, so ``KT * spool`` is k_t u of eq. 1. With a
+    spool overlap OVERLAP (normalised, 0: a critically lapped spool) the metering
+    edges open only beyond it: the opening is sign(spool) max(|spool| - OVERLAP, 0).
     """
+    if c[OVERLAP] != 0.0:
+        opening = abs(spool) - c[OVERLAP]
+        spool = 0.0 if opening <= 0.0 else math.copysign(opening, spool)
     if c[TWO] != 0.0:
         if spool >= 0.0:
             a1 = c[PS] - pa

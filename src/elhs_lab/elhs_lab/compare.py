@@ -15,7 +15,9 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from elhs_core.runner import run_closed_loop
+import numpy as np
+
+from elhs_core.runner import RunResult, run_closed_loop
 from elhs_lab.experiments import (
     COMPARED,
     EXPERIMENTS,
@@ -84,6 +86,8 @@ PAPER_TABLE_4: dict[str, dict[str, tuple[float, float]]] = {
 KEYS = (
     "rmse_mm",
     "max_abs_error_mm",
+    "rmse_true_mm",
+    "max_abs_error_true_mm",
     "mean_abs_error_mm",
     "time_outside_ppf_s",
     "control_effort",
@@ -92,14 +96,29 @@ KEYS = (
 )
 
 
+def score(result: RunResult) -> dict[str, Any]:
+    """The JSON-ready metrics of one run (``KEYS``).
+
+    ``rmse_mm`` and ``max_abs_error_mm`` are on the measured position, as a bench
+    sees it (eq. 21); ``rmse_true_mm`` and ``max_abs_error_true_mm`` are on the
+    simulator's true position, which no bench has: below the sensor's 7.6 um LSB
+    and its noise the two differ.
+    """
+    full = result.metrics.as_dict_mm()
+    s = result.series
+    e_true = s["position_true_m"] - s["reference_m"]
+    finite = e_true[np.isfinite(e_true)]
+    full["rmse_true_mm"] = float(np.sqrt(np.mean(finite**2)) * 1e3) if finite.size else None
+    full["max_abs_error_true_mm"] = float(np.max(np.abs(finite)) * 1e3) if finite.size else None
+    return {k: full[k] for k in KEYS}
+
+
 def run_one(
     experiment: str, controller: str, overrides: Mapping[str, Any] | None
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """Metrics (JSON-ready) and the series of one run."""
     result = run_closed_loop(experiment_params(experiment, controller, overrides))
-    full = result.metrics.as_dict_mm()
-    metrics = {k: full[k] for k in KEYS}
-    return metrics, result.series
+    return score(result), result.series
 
 
 def _job(args: tuple[str, str, str, dict[str, Any] | None]) -> tuple[str, str, str, Any, Any]:
@@ -144,8 +163,7 @@ def _robust_job(args: tuple[str, str, str, dict[str, Any] | None]) -> tuple[str,
     result = run_closed_loop(
         experiment_params(experiment, controller, overrides, ROBUSTNESS_PLANTS[plant])
     )
-    full = result.metrics.as_dict_mm()
-    return plant, experiment, controller, {k: full[k] for k in KEYS}
+    return plant, experiment, controller, score(result)
 
 
 def run_robustness(
@@ -169,8 +187,7 @@ def run_robustness(
 def _ablation_job(args: tuple[str, str, dict[str, Any]]) -> tuple[str, str, Any]:
     variant, experiment, overrides = args
     result = run_closed_loop(experiment_params(experiment, "gismc_ppc", overrides))
-    full = result.metrics.as_dict_mm()
-    return variant, experiment, {k: full[k] for k in KEYS}
+    return variant, experiment, score(result)
 
 
 def run_ablation(
@@ -216,7 +233,7 @@ def _robust_table(robust: Mapping[str, Mapping[str, Mapping[str, Any]]]) -> list
 
 
 def _cell(metrics: Mapping[str, Any], key: str) -> str:
-    value = metrics[key]
+    value = metrics.get(key)
     if value is None:
         return "n/a"
     text = f"{value:.2f}" if key in ("time_outside_ppf_s", "chattering") else f"{value:.3f}"
@@ -229,6 +246,8 @@ def _table(results: Mapping[str, Mapping[str, Any]]) -> list[str]:
     labels = {
         "rmse_mm": "RMSE (mm)",
         "max_abs_error_mm": "max abs e (mm)",
+        "rmse_true_mm": "RMSE, true x (mm)",
+        "max_abs_error_true_mm": "max abs e, true x (mm)",
         "time_outside_ppf_s": "outside PPF (s)",
         "control_effort": "RMS u (V)",
         "chattering": "TV of u (V)",
@@ -236,11 +255,11 @@ def _table(results: Mapping[str, Mapping[str, Any]]) -> list[str]:
     for experiment, per in results.items():
         for key, label in labels.items():
             cells = [_cell(per[c], key) for c in COMPARED]
-            if key in ("rmse_mm", "max_abs_error_mm"):
+            if key in ("rmse_mm", "max_abs_error_mm", "rmse_true_mm", "max_abs_error_true_mm"):
                 finite = {
                     c: per[c][key]
                     for c in COMPARED
-                    if per[c][key] is not None and not per[c]["diverged"]
+                    if per[c].get(key) is not None and not per[c]["diverged"]
                 }
                 if finite:
                     best = min(finite, key=lambda c: finite[c])
