@@ -27,7 +27,7 @@ def test_page_shows_each_measured_value_and_where_it_came_from() -> None:
     assert "plant_sim 50, edo_controller 41.5" in page
     assert "| `pid` | 5.0 | 7.5 | 30.0 |" in page
     assert "| separate_processes |" in page and "0.981" in page
-    assert "git_revision abc1234" in page
+    assert "git_revision = abc1234" in page
     # keys that were not measured get no row
     assert "plant_step_us_median" not in page and "rmse_lockstep_mm" not in page
 

@@ -62,6 +62,8 @@ SUITE_ROWS: list[Row] = [
     ("state_to_command_latency_us_max", "state k sent -> command k received, max", "us", US),
     ("fresh_command_ratio", "steps with the command of the previous sample", "", RATIO),
     ("recorder_missing_messages", "sent minus recorded, control topics", "", str),
+    ("exit_status", "exit status of the run (0: clean; 4: safety events, e.g. stale states)",
+     "", str),
     ("cpu_percent_per_process", "CPU while stepping (100 = one core)", "%", _cpu),
     ("rmse_realtime_mm", "RMSE, 10 s in real time", "mm", MM),
     ("rmse_lockstep_mm", "RMSE, the same 10 s in lockstep", "mm", MM),
@@ -96,7 +98,7 @@ def _table(results: Mapping[str, Any], rows: Sequence[Row]) -> list[str]:
 
 
 def _context(ctx: Mapping[str, Any]) -> str:
-    return ", ".join(f"{k} {ctx[k]}" for k in sorted(ctx))
+    return "; ".join(f"{k} = {ctx[k]}" for k in sorted(ctx))
 
 
 def render(results: Mapping[str, Any]) -> str:
