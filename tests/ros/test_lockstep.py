@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 from suite_util import decode_bag, run_suite
 
-from elhs_bringup.run import default_controller
+from elhs_bringup.run import make_parser
 from elhs_core.paramfile import load_params_file
 from elhs_core.params import CONTROLLER_NAMES, from_mapping
 from elhs_core.runner import run_closed_loop
@@ -79,7 +79,7 @@ def _streams(run_dir: Path) -> dict[str, list[bytes]]:
 
 
 def test_lockstep_is_deterministic(ros_child_env: dict[str, str], tmp_path: Path) -> None:
-    controller = default_controller()
+    controller = make_parser().get_default("controller")  # what make run uses
     first = _runs.get(controller)
     if first is None:
         first = _run(ros_child_env, tmp_path / "a", controller)
