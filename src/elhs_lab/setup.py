@@ -31,6 +31,7 @@ setup(
             "elhs-sim = elhs_lab.cli:main",
             "elhs-bag = elhs_lab.bag:main",
             "elhs-summary = elhs_lab.summary:main",
+            "elhs-analyze = elhs_lab.analyze:main",
         ],
     },
 )

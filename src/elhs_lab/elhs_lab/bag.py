@@ -329,6 +329,11 @@ class BagDecoder:
         self._known.update(types)
         return True
 
+    @property
+    def store(self) -> Any:
+        """The rosbags type store holding every type registered so far."""
+        return self._store
+
     def decode(self, topic: str, type_name: str, data: bytes, schema: bytes) -> Any:
         if self._register(type_name, schema):
             try:
