@@ -30,7 +30,7 @@ SIM_ARGS = --controller $(CONTROLLER) --trajectory $(TRAJECTORY) --duration $(DU
 RUN_ARGS = --controller $(CONTROLLER) --trajectory $(TRAJECTORY) --duration $(DURATION) \
 	--preset $(PRESET) --mode $(MODE) --out $(RUNS) $(if $(COMPOSE),--compose)
 
-.PHONY: help setup run sim test lint bench tune compare lock clean distclean
+.PHONY: help setup run sim test lint bench tune compare analyze lock clean distclean
 
 help:
 	@echo "make setup   create/refresh .venv and build src/ with colcon (idempotent)"
@@ -41,6 +41,7 @@ help:
 	@echo "make lint    ruff check, ruff format --check, mypy (strict) on elhs_core and the ROS packages"
 	@echo "make test    lint, then pytest tests/"
 	@echo "make bench   benchmarks -> results/bench.json, docs/benchmarks-results.md"
+	@echo "make analyze BAGS=\"runs/a runs/b\"  metrics, figures, tables and one HTML report of bags"
 	@echo "make lock    regenerate requirements/lock.txt from requirements/ros-jazzy.txt"
 	@echo "make clean   remove build/ install/ log/ (keeps .venv); distclean: also .venv"
 
@@ -97,6 +98,10 @@ tune: $(SETUP_STAMP)
 compare: $(SETUP_STAMP)
 	@echo "==> compare: 6 controllers x 4 experiments x 2 gain sets -> results/, docs/results.md"
 	$(WITH_ENV) python -m elhs_lab.cli compare
+
+analyze: $(SETUP_STAMP)
+	@test -n "$(BAGS)" || { echo 'make analyze: give the bags, e.g. make analyze BAGS="runs/a runs/b"'; exit 2; }
+	$(WITH_ENV) python -m elhs_lab.analyze $(BAGS)
 
 lock:
 	scripts/update_lock.sh
