@@ -25,6 +25,8 @@ setup(
             "run = elhs_bringup.run:main",
             "recover_bag = elhs_lab.bag:recover_main",
             "summarize = elhs_lab.summary:main",
+            "play = elhs_bringup.play:main",
+            "analyze = elhs_lab.analyze:main",
         ],
     },
 )

@@ -29,7 +29,7 @@ import yaml
 
 from elhs_lab.bag import BagDecoder, read_records
 
-__all__ = ["BagContents", "BagError", "Topic", "read_bag"]
+__all__ = ["BagContents", "BagError", "RawTopic", "Topic", "read_bag", "read_raw"]
 
 MAGIC = b"\x89MCAP0\r\n"
 _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 0x03, 0x04, 0x05, 0x06
@@ -547,3 +547,42 @@ def read_bag(bag: Path) -> BagContents:
     if not topics or not any(t.count for t in topics.values()):
         raise BagError(bag, "empty bag (no messages)")
     return contents
+
+
+@dataclass
+class RawTopic:
+    """One topic's messages as recorded: CDR bytes, log times, channel metadata."""
+
+    name: str
+    type: str
+    schema: bytes
+    metadata: dict[str, str]
+    log_ns: Array
+    data: list[bytes]
+
+
+def read_raw(bag: Path) -> list[RawTopic]:
+    """Every topic's recorded CDR bytes, unchanged, in file order (for replay)."""
+    out: dict[str, RawTopic] = {}
+    for path in _mcap_files(Path(bag)):
+        scan = _scan(path)
+        if scan.compressed:
+            raise BagError(path, "compressed chunks are not supported for replay")
+        for ch in scan.channels.values():
+            starts, ends = ch.offsets()
+            type_name, schema = scan.schemas.get(ch.schema_id, ("", b""))
+            logs = (
+                _rows(scan.buf, starts - 16, 8).copy().view("<i8").reshape(-1)
+                if starts.size
+                else np.zeros(0, np.int64)
+            )
+            data = [scan.buf[a:b] for a, b in zip(starts.tolist(), ends.tolist(), strict=True)]
+            if ch.topic in out:
+                t = out[ch.topic]
+                t.log_ns = np.concatenate([t.log_ns, logs])
+                t.data.extend(data)
+            else:
+                out[ch.topic] = RawTopic(ch.topic, type_name, schema, ch.metadata, logs, data)
+    if not out:
+        raise BagError(Path(bag), "empty bag (no channels)")
+    return list(out.values())
