@@ -21,6 +21,7 @@ import json
 import signal
 import struct
 import sys
+import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -186,10 +187,10 @@ def play(args: argparse.Namespace) -> dict[str, Any]:
             p.get_subscription_count() < args.wait_subscribers for p in live
         ):
             rclpy.spin_once(node, timeout_sec=0.05)
-    stop: list[bool] = [False]
+    stop = threading.Event()
 
     def _on_signal(signum: int, frame: Any) -> None:
-        stop[0] = True
+        stop.set()
 
     signal.signal(signal.SIGINT, _on_signal)
     signal.signal(signal.SIGTERM, _on_signal)
@@ -206,11 +207,11 @@ def play(args: argparse.Namespace) -> dict[str, Any]:
         clock_msg = Clock()
     loops = 0
     wall0 = time.perf_counter()
-    while not stop[0]:
+    while not stop.is_set():
         start = time.perf_counter()
         base = int(logs[0]) if logs.size else 0
         for w, i, ln in zip(which.tolist(), index.tolist(), logs.tolist(), strict=True):
-            if stop[0]:
+            if stop.is_set():
                 break
             pub = pubs[w]
             if pub is None:
