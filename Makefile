@@ -75,7 +75,8 @@ lint: $(VENV_STAMP)
 	$(WITH_ENV) mypy src/elhs_core/elhs_core src/elhs_lab/elhs_lab
 	@echo "==> lint: mypy the ROS packages (strict but for rclpy's untyped calls)"
 	$(WITH_ENV) mypy src/elhs_ros/elhs_ros src/elhs_bringup/elhs_bringup \
-		src/elhs_controller/elhs_controller src/elhs_plant_sim/elhs_plant_sim
+		src/elhs_controller/elhs_controller src/elhs_plant_sim/elhs_plant_sim \
+		src/elhs_daq_bridge/elhs_daq_bridge
 
 test: $(SETUP_STAMP)
 	@$(MAKE) --no-print-directory lint
@@ -92,8 +93,8 @@ bench: $(SETUP_STAMP)
 		--markdown docs/benchmarks-results.md
 
 tune: $(SETUP_STAMP)
-	@echo "==> tune: every compared controller, same method and budget -> config/tuned_gains.yaml"
-	$(WITH_ENV) python -m elhs_lab.cli tune --budget $(or $(BUDGET),80)
+	@echo "==> tune: every controller, same method and budget (2 x BUDGET runs each, dask) -> config/tuned_gains.yaml, results/tuning.json"
+	$(WITH_ENV) python -m elhs_lab.cli tune --budget $(or $(BUDGET),160)
 
 compare: $(SETUP_STAMP)
 	@echo "==> compare: 6 controllers x 4 experiments x 2 gain sets -> results/, docs/results.md"

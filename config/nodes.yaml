@@ -29,3 +29,38 @@
       drain_timeout_s: 3.0
       git_revision: ''
       discover_topics: true
+    bridge:
+      interface: virtual
+      channel: elhs
+      bitrate: 1000000
+      fd: false
+      data_bitrate: 2000000
+      dbc_file: ''
+      command_timeout_s: 0.005
+      sensor_timeout_s: 0.005
+      lockstep_timeout_s: 2.0
+      max_command_v: 10.0
+      slew_rate_v_s: 5000.0
+      soft_stroke_min_m: -0.0015
+      soft_stroke_max_m: 0.0215
+      over_pressure_pa: 20000000.0
+      output_watchdog_ms: 20
+      reconnect_period_s: 0.5
+      status_rate_hz: 20.0
+      stop_after_samples: 0
+      position_gain: 0.05
+      position_offset_v: 5.0
+      position_min_v: 0.05
+      position_max_v: 9.95
+      p1_gain: 3000000.0
+      p1_offset_v: 0.0
+      p1_min_v: 0.0
+      p1_max_v: 9.99
+      p2_gain: 3000000.0
+      p2_offset_v: 0.0
+      p2_min_v: 0.0
+      p2_max_v: 9.99
+      supply_gain: 3000000.0
+      supply_offset_v: 0.0
+      supply_min_v: 0.0
+      supply_max_v: 9.99

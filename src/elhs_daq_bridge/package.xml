@@ -7,8 +7,17 @@
   <maintainer email="maintainers@elhs-bench.org">elhs bench maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <!-- A skeleton without code: it depends on nothing yet. The bridge's node adds
-       what it imports (tests/installs/test_package_deps.py checks it). -->
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>elhs_msgs</exec_depend>
+  <exec_depend>elhs_core</exec_depend>
+  <exec_depend>elhs_ros</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>python3-can</exec_depend>
+  <exec_depend>python3-cantools-pip</exec_depend>
+  <exec_depend>python3-can-remote-pip</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

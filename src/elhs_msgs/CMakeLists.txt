@@ -11,6 +11,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ObserverEstimate.msg"
   "msg/ControllerStatus.msg"
   "msg/PlantGroundTruth.msg"
+  "msg/BridgeStatus.msg"
   DEPENDENCIES std_msgs
 )
 

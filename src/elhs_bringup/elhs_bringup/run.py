@@ -100,7 +100,24 @@ PROGRAMS = {
         ("edo", "controller"),
     ),
     "plant_sim": ("elhs_plant_sim", "plant_sim", "elhs_plant_sim.plant_node", ("plant_sim",)),
+    "daq_bridge": (
+        "elhs_daq_bridge",
+        "daq_bridge",
+        "elhs_daq_bridge.bridge_node",
+        ("daq_bridge",),
+    ),
 }
+EMULATOR = "emulator"  # the bench behind the bus (not a ROS node): PLANT=can
+PLANTS = ("sim", "can")
+
+
+def free_port() -> int:
+    """A free TCP port on 127.0.0.1 (for the emulator's python-can-remote server)."""
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
 
 
 @dataclass
@@ -130,8 +147,8 @@ class Monitor:
         self.node.create_subscription(
             DiagnosticArray, topics.DIAGNOSTICS, self._on_diag, topics.diagnostics_qos()
         )
-        self.start_client = self.node.create_client(Trigger, f"{NAMESPACE}/plant_sim/start")
         self._trigger = Trigger
+        self._clients: dict[str, Any] = {}
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
 
@@ -153,18 +170,24 @@ class Monitor:
         h = self.health.get(f"{NAMESPACE}/{node}")
         return None if h is None else h.values.get(key)
 
-    def start_plant(self, timeout_s: float = 10.0) -> str:
-        if not self.start_client.wait_for_service(timeout_sec=timeout_s):
-            raise RuntimeError("plant_sim ~/start service not available")
-        future = self.start_client.call_async(self._trigger.Request())
+    def trigger(self, service: str, timeout_s: float = 10.0) -> str:
+        """Call a std_srvs/Trigger service (``plant_sim/start``, ``daq_bridge/arm``)."""
+        client = self._clients.get(service)
+        if client is None:
+            client = self._clients[service] = self.node.create_client(
+                self._trigger, f"{NAMESPACE}/{service}"
+            )
+        if not client.wait_for_service(timeout_sec=timeout_s):
+            raise RuntimeError(f"{service} service not available")
+        future = client.call_async(self._trigger.Request())
         end = time.monotonic() + timeout_s
         while not future.done() and time.monotonic() < end:
             self.executor.spin_once(timeout_sec=0.05)
         if not future.done():
-            raise RuntimeError("plant_sim ~/start did not answer")
+            raise RuntimeError(f"{service} did not answer")
         result = future.result()
         if not result.success:
-            raise RuntimeError(f"plant_sim refused to start: {result.message}")
+            raise RuntimeError(f"{service} refused: {result.message}")
         return str(result.message)
 
     def close(self) -> None:
@@ -184,8 +207,12 @@ class Suite:
         node_params: dict[str, Any] | None = None,
         env: dict[str, str] | None = None,
         rt_priority: int = 0,
+        plant: str = "sim",
     ) -> None:
         self.params = params
+        self.plant = plant
+        self.plant_node = "plant_sim" if plant == "sim" else "daq_bridge"
+        self.can_port = free_port() if plant == "can" else 0
         self.run_dir = run_dir
         self.mode = mode
         self.compose = compose
@@ -206,15 +233,44 @@ class Suite:
     # -- processes ----------------------------------------------------------------------
     def programs(self) -> list[str]:
         control = ["edo_controller"] if self.compose else ["edo", "controller"]
+        if self.plant == "can":
+            return ["recorder", *control, EMULATOR, "daq_bridge"]
         return ["recorder", *control, "plant_sim"]
 
     def node_names(self) -> list[str]:
         out: list[str] = []
         for prog in self.programs():
-            out.extend(PROGRAMS[prog][3])
+            if prog != EMULATOR:
+                out.extend(PROGRAMS[prog][3])
         return out
 
+    def emulator_command(self) -> list[str]:
+        run = self.run_dir
+        return [
+            sys.executable,
+            "-m",
+            "elhs_daq_bridge.emulator",
+            "--serve",
+            str(self.can_port),
+            "--mode",
+            self.mode,
+            "--params",
+            str(run / "params.yaml"),
+            "--truth",
+            str(run / "stats" / "emulator_truth.npz"),
+            "--ready-file",
+            str(run / "stats" / "emulator.ready"),
+            *[
+                a
+                for k, v in self.node_params.items()
+                if k.startswith("bridge.")
+                for a in ("--set", f"{k}={v}")
+            ],
+        ]
+
     def command(self, prog: str) -> list[str]:
+        if prog == EMULATOR:
+            return self.emulator_command()
         package, exe, module, _ = PROGRAMS[prog]
         run = self.run_dir
         overrides: dict[str, Any] = {
@@ -225,6 +281,13 @@ class Suite:
             "recorder.bag_dir": str(run),
             "recorder.git_revision": self.git_rev,
         }
+        if self.plant == "can":
+            overrides["state_source"] = "daq_bridge"
+            overrides["bridge.interface"] = "remote"
+            overrides["bridge.channel"] = f"ws://127.0.0.1:{self.can_port}/"
+            overrides["bridge.stop_after_samples"] = round(
+                self.params.loop.duration_s * self.params.loop.rate_hz
+            )
         overrides.update(self.node_params)
         args = [
             *executable(package, exe, module),
@@ -258,6 +321,17 @@ class Suite:
             log.close()
             if prog == "recorder":
                 self._wait_bag_open(15.0)
+            if prog == EMULATOR:
+                self._wait_file(run / "stats" / "emulator.ready", 15.0, "the emulator")
+
+    def _wait_file(self, path: Path, timeout_s: float, what: str) -> None:
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            if path.exists():
+                return
+            self.check_alive()
+            time.sleep(0.05)
+        raise RuntimeError(f"{what} did not start")
 
     def _wait_bag_open(self, timeout_s: float) -> None:
         end = time.monotonic() + timeout_s
@@ -297,15 +371,17 @@ class Suite:
         """(publishing node, topic) -> readers it must have matched before the start."""
         ns = NAMESPACE
         separate = 0 if self.compose else 1
+        plant = self.plant_node
         out = {
-            ("plant_sim", f"{ns}/state"): 2 + separate,  # recorder, EDO (, controller)
-            ("plant_sim", f"{ns}/truth"): 1,
+            (plant, f"{ns}/state"): 2 + separate,  # recorder, EDO (, controller)
             ("controller", f"{ns}/command"): 2,  # recorder, plant
             ("controller", f"{ns}/status"): 1,
             ("edo", f"{ns}/estimate"): 1 + separate,  # recorder (, controller)
         }
-        if self.mode == "lockstep":
-            out[("plant_sim", "/clock")] = 1
+        if self.plant == "sim":
+            out[(plant, f"{ns}/truth")] = 1
+            if self.mode == "lockstep":
+                out[(plant, "/clock")] = 1
         return out
 
     def unmatched(self) -> list[str]:
@@ -321,7 +397,10 @@ class Suite:
         assert self.monitor is not None
         self._cpu0 = self.cpu_seconds()
         self.t_started = time.monotonic()
-        self.monitor.start_plant()
+        if self.plant == "can":  # as an operator would: arm the bridge
+            self.monitor.trigger("daq_bridge/arm")
+        else:
+            self.monitor.trigger("plant_sim/start")
 
     def cpu_seconds(self) -> dict[str, float]:
         """User + system CPU time of each child so far (Linux /proc)."""
@@ -350,7 +429,7 @@ class Suite:
         end = time.monotonic() + timeout_s
         while time.monotonic() < end:
             self.monitor.spin(0.05)
-            if self.monitor.value("plant_sim", "done") == "true":
+            if self.monitor.value(self.plant_node, "done") == "true":
                 self.t_done = time.monotonic()
                 self._cpu1 = self.cpu_seconds()
                 return
@@ -539,6 +618,12 @@ def make_parser() -> argparse.ArgumentParser:
     parser.add_argument("--node-set", action="append", default=[], metavar="KEY=VALUE")
     parser.add_argument("--compose", action="store_true", help="EDO + controller in one process")
     parser.add_argument(
+        "--plant",
+        default="sim",
+        choices=PLANTS,
+        help="sim: plant_sim; can: the bench emulator behind CAN frames and daq_bridge",
+    )
+    parser.add_argument(
         "--rt-priority",
         type=int,
         default=0,
@@ -561,7 +646,13 @@ def run(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
         n += 1
         run_dir = run_dir.with_name(f"{run_dir.name.rsplit('.', 1)[0]}.{n}")
     suite = Suite(
-        params, run_dir, args.mode, args.compose, node_params, rt_priority=args.rt_priority
+        params,
+        run_dir,
+        args.mode,
+        args.compose,
+        node_params,
+        rt_priority=args.rt_priority,
+        plant=args.plant,
     )
     if not args.quiet:
         print(
@@ -599,7 +690,8 @@ def run(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
         "composed": args.compose,
         "rt_priority": args.rt_priority,
         "cpu_percent": suite.cpu_percent() if suite.t_done else {},
-        "timing": timing_stats(run_dir / "stats" / "plant_sim.json"),
+        "timing": timing_stats(run_dir / "stats" / f"{suite.plant_node}.json"),
+        "plant_kind": args.plant,
     }
     summary = summarize(run_dir, extra)
     reasons = exit_reasons(summary, args.mode)

@@ -23,6 +23,7 @@ from elhs_core.schema import param
 __all__ = [
     "MODES",
     "NODE_SECTIONS",
+    "BridgeParams",
     "CommonNodeParams",
     "ControllerNodeParams",
     "PlantSimParams",
@@ -152,11 +153,147 @@ class RecorderParams:
         schema.validate(self)
 
 
+CAN_INTERFACES = (
+    "virtual",
+    "remote",
+    "socketcan",
+    "pcan",
+    "kvaser",
+    "vector",
+    "slcan",
+    "ixxat",
+    "gs_usb",
+    "socketcand",
+)
+"""python-can interfaces the bridge may open (``remote``: python-can-remote, a websocket)."""
+
+
+@dataclass(frozen=True)
+class BridgeParams:
+    """``daq_bridge``: the CAN bridge to the bench (and what its emulator plays)."""
+
+    SECTION: ClassVar[str] = "bridge"
+
+    interface: str = param("virtual", "python-can interface", choices=CAN_INTERFACES)
+    channel: str = param(
+        "elhs", "python-can channel (virtual: a name; remote: ws://127.0.0.1:PORT/; can0...)"
+    )
+    bitrate: int = param(1_000_000, "CAN bit rate (nominal)", "bit/s", ge=10_000, le=1_000_000)
+    fd: bool = param(False, "CAN FD where the interface has it")
+    data_bitrate: int = param(
+        2_000_000, "CAN FD data-phase bit rate", "bit/s", ge=10_000, le=8_000_000
+    )
+    dbc_file: str = param("", "frame layout (empty: config/elhs_bench.dbc)")
+    command_timeout_s: float = param(
+        0.005,
+        "real time: no fresh valid command for this long -> safe, fault latched",
+        "s",
+        ge=1e-4,
+        le=1.0,
+    )
+    sensor_timeout_s: float = param(
+        0.005,
+        "a sensor frame silent for this long -> its fields invalid, safe, fault",
+        "s",
+        ge=1e-4,
+        le=1.0,
+    )
+    lockstep_timeout_s: float = param(
+        2.0, "lockstep: wall time to wait for the command of a sample", "s", ge=1e-3, le=60.0
+    )
+    max_command_v: float = param(10.0, "command clamp", "V", gt=0, le=10.0)
+    slew_rate_v_s: float = param(
+        5000.0, "largest command change per second (10 V in 2 ms)", "V/s", gt=0
+    )
+    soft_stroke_min_m: float = param(
+        -0.0015, "soft limit: below it a command that retracts further is cut to 0", "m"
+    )
+    soft_stroke_max_m: float = param(
+        0.0215, "soft limit: above it a command that extends further is cut to 0", "m"
+    )
+    over_pressure_pa: float = param(
+        20.0e6, "any pressure above this trips the bridge (safe, fault latched)", "Pa", gt=0
+    )
+    output_watchdog_ms: int = param(
+        20,
+        "the DAQ's own output watchdog (DAQ_CONFIG): no valid setpoint -> 0 V",
+        "ms",
+        ge=1,
+        le=1000,
+    )
+    reconnect_period_s: float = param(
+        0.5, "after a bus fault, try to reopen the interface this often", "s", ge=0.01, le=60.0
+    )
+    status_rate_hz: float = param(20.0, "rate of bridge_status", "Hz", ge=10.0, le=1000.0)
+    stop_after_samples: int = param(
+        0,
+        "disarm and stop publishing after this many samples (0: until stopped; "
+        "the orchestrator sets one run's length)",
+        ge=0,
+    )
+    # per-channel calibration: value = gain * (volts - offset_v), valid in [min_v, max_v]
+    position_gain: float = param(
+        0.05, "position sensor (SXM30 class: 0-10 V over 0-500 mm): SI value per volt", "m/V", gt=0
+    )
+    position_offset_v: float = param(5.0, "position: voltage of the value 0", "V", ge=0, le=10)
+    position_min_v: float = param(
+        0.05, "position: lowest valid voltage (below: broken wire)", "V", ge=0, le=10
+    )
+    position_max_v: float = param(
+        9.95, "position: highest valid voltage (above: failed sensor)", "V", ge=0, le=10
+    )
+    p1_gain: float = param(
+        3000000.0,
+        "P1 transducer (MPM4150 class: 0-10 V over 0-30 MPa): SI value per volt",
+        "Pa/V",
+        gt=0,
+    )
+    p1_offset_v: float = param(0.0, "p1: voltage of the value 0", "V", ge=0, le=10)
+    p1_min_v: float = param(0.0, "p1: lowest valid voltage (below: broken wire)", "V", ge=0, le=10)
+    p1_max_v: float = param(
+        9.99, "p1: highest valid voltage (above: failed sensor)", "V", ge=0, le=10
+    )
+    p2_gain: float = param(
+        3000000.0, "P2 transducer (MPM4150 class): SI value per volt", "Pa/V", gt=0
+    )
+    p2_offset_v: float = param(0.0, "p2: voltage of the value 0", "V", ge=0, le=10)
+    p2_min_v: float = param(0.0, "p2: lowest valid voltage (below: broken wire)", "V", ge=0, le=10)
+    p2_max_v: float = param(
+        9.99, "p2: highest valid voltage (above: failed sensor)", "V", ge=0, le=10
+    )
+    supply_gain: float = param(
+        3000000.0, "supply transducer (MPM4150 class): SI value per volt", "Pa/V", gt=0
+    )
+    supply_offset_v: float = param(0.0, "supply: voltage of the value 0", "V", ge=0, le=10)
+    supply_min_v: float = param(
+        0.0, "supply: lowest valid voltage (below: broken wire)", "V", ge=0, le=10
+    )
+    supply_max_v: float = param(
+        9.99, "supply: highest valid voltage (above: failed sensor)", "V", ge=0, le=10
+    )
+
+    def __post_init__(self) -> None:
+        schema.validate(self)
+        if self.soft_stroke_min_m >= self.soft_stroke_max_m:
+            raise ParameterError(
+                "bridge.soft_stroke_min_m",
+                self.soft_stroke_min_m,
+                f"must be < bridge.soft_stroke_max_m ({self.soft_stroke_max_m})",
+            )
+        for ch in ("position", "p1", "p2", "supply"):
+            lo, hi = getattr(self, f"{ch}_min_v"), getattr(self, f"{ch}_max_v")
+            if lo >= hi:
+                raise ParameterError(
+                    f"bridge.{ch}_min_v", lo, f"must be < bridge.{ch}_max_v ({hi})"
+                )
+
+
 NODE_SECTIONS: dict[str, type[Any]] = {
     "": CommonNodeParams,
     "plant_sim": PlantSimParams,
     "controller_node": ControllerNodeParams,
     "recorder": RecorderParams,
+    "bridge": BridgeParams,
 }
 
 T = TypeVar("T")

@@ -136,7 +136,9 @@ def summarize(run_dir: Path, extra: dict[str, Any] | None = None) -> dict[str, A
     controller: dict[str, Any] = next(
         (s for s in stats if s.get("node", "").endswith("/controller")), {}
     )
-    plant: dict[str, Any] = next((s for s in stats if s.get("node", "").endswith("plant_sim")), {})
+    plant: dict[str, Any] = next(
+        (s for s in stats if s.get("node", "").endswith(("plant_sim", "daq_bridge"))), {}
+    )
     summary: dict[str, Any] = {
         "bag": str(run_dir),
         "controller": series.run_metadata.get("controller"),

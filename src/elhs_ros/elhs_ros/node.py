@@ -121,20 +121,21 @@ class ElhsNode(Node):
         (:class:`elhs_ros.sources.SourceGuard`); without, it is always True.
         """
         guard: SourceGuard | None = None
-        key = f"undecodable {topic}"
+        key = [f"undecodable {topic}"]  # the resolved name once subscribed (as "sent ...")
 
         def on_bytes(data: bytes) -> None:
             trusted = guard.trusted() if guard is not None else True
             try:
                 msg = deserialize_message(data, msg_type)
             except Exception:  # any decoding failure of foreign bytes
-                self.count(key)
+                self.count(key[0])
                 return
             callback(msg, trusted)
 
         sub = self.create_subscription(
             msg_type, topic, on_bytes, topics.control_reader_qos(), raw=True
         )
+        key[0] = f"undecodable {sub.topic_name}"
         if source is not None:
             guard = SourceGuard(self, sub, self.resolve_source(source))
             self.source_guards.append(guard)
@@ -168,7 +169,9 @@ class ElhsNode(Node):
                     return False
             elif ep.get_publisher_count() < 1:
                 return False
-        return True
+        # and every source's publisher is known by name (so no sample is refused as
+        # coming from a not-yet-named node once the run starts)
+        return all(g.settled for g in self.source_guards)
 
     # -- loop hooks -----------------------------------------------------------------
     def next_wake(self, now: float) -> float:

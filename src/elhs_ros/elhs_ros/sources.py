@@ -16,6 +16,7 @@ only when that count changes, and again while a publisher's node is still unknow
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 from rclpy.node import Node
@@ -23,6 +24,17 @@ from rclpy.node import Node
 __all__ = ["SourceGuard"]
 
 _UNKNOWN = "_NODE_NAME_UNKNOWN_"
+
+QUARANTINE_S = 0.2
+"""After a foreign publisher leaves, the topic stays untrusted this long: messages it
+sent before it left may still wait in the reader's queue, and nothing tells them
+apart from the named source's (found by test_attacks: a 5 V command queued before
+the impostor left reached the valve)."""
+
+UNKNOWN_GRACE_S = 1.0
+"""A matched publisher whose node the graph does not name yet (discovery in progress)
+makes the topic untrusted at once, but is reported as a foreign publisher only when it
+stays unnamed this long (else every start-up could report a false intruder)."""
 
 
 class SourceGuard:
@@ -36,6 +48,9 @@ class SourceGuard:
         self._count = -1
         self._trusted = False
         self._known = False
+        self._intruded = False
+        self._quarantine_until = 0.0
+        self._unknown_since: float | None = None
         self.foreign: set[str] = set()  # every foreign publisher seen (node FQN or "unknown")
         self.intrusions = 0  # times a foreign publisher appeared
         self.untrusted_messages = 0
@@ -45,9 +60,10 @@ class SourceGuard:
         n = self.subscription.get_publisher_count()
         if n != self._count or not self._known:
             self._verify(n)
-        if not self._trusted:
+        trusted = self._trusted and time.monotonic() >= self._quarantine_until
+        if not trusted:
             self.untrusted_messages += 1
-        return self._trusted
+        return trusted
 
     def refresh(self) -> None:
         """Re-read the graph (for the periodic diagnostics)."""
@@ -59,25 +75,34 @@ class SourceGuard:
         names = []
         for info in infos:
             if info.node_name == _UNKNOWN or not info.node_name:
-                names.append("unknown")
+                names.append(_UNKNOWN)  # its node is not in the graph yet: pending
             else:
                 ns = info.node_namespace.rstrip("/")
                 names.append(f"{ns}/{info.node_name}")
-        self._known = "unknown" not in names and len(names) == count
-        foreign = [n for n in names if n != self.source]
-        ok = len(names) == 1 and not foreign and count == 1
-        if foreign:
-            new = set(foreign) - self.foreign
-            if new or self._trusted:
+        self._known = _UNKNOWN not in names and len(names) == count
+        foreign = [n for n in names if n not in (self.source, _UNKNOWN)]
+        # more publishers than the one allowed is an intrusion even before their names
+        # are known; one publisher whose name is still unknown is only pending
+        intruded = bool(foreign) or count > 1
+        if intruded:
+            shown = set(foreign) or {"unknown node"}
+            if shown - self.foreign or self._trusted or not self._intruded:
                 self.intrusions += 1
                 self.node.get_logger().error(
-                    f"foreign publisher on {self.topic}: {', '.join(sorted(set(foreign)))} "
+                    f"foreign publisher on {self.topic}: {', '.join(sorted(shown))} "
                     f"(only {self.source} may publish there): its data is not used"
                 )
-            self.foreign.update(foreign)
-        self._trusted = ok
+            self.foreign.update(shown)
+        self._intruded = intruded
+        self._trusted = count == 1 and names == [self.source]
+
+    @property
+    def settled(self) -> bool:
+        """Every publisher's node is known (the orchestrator starts a run only then)."""
+        self._verify(self.subscription.get_publisher_count())
+        return self._known
 
     @property
     def present(self) -> list[str]:
-        """Foreign publishers matched right now."""
-        return sorted(self.foreign) if not self._trusted and self._count > 1 else []
+        """Foreign publishers matched right now (empty while all is well)."""
+        return sorted(self.foreign) if self._intruded else []

@@ -1,0 +1,411 @@
+"""The bridge's logic without a bus and without ROS: frames in, samples and frames out.
+
+:class:`BridgeCore` is what ``daq_bridge`` runs between python-can and rclpy:
+
+* **Sensors**: received frames pass :class:`~elhs_daq_bridge.frames.FrameChecker`
+  (length, CRC, alive counter; refusals counted by reason), are calibrated
+  (:class:`~elhs_daq_bridge.frames.Calibration`) and assembled by ``SampleSeq``; a
+  sample is published when both sensor frames of it are in, or, if one never comes,
+  when the next sample starts, with the missing channels NaN and flagged. ``seq``
+  counts published samples.
+* **Valve**: commands go through the valve side's rules
+  (:class:`elhs_core.valve_side.ValveSide`, the same as ``plant_sim``'s), then the
+  output limits: clamp to ``bridge.max_command_v``, slew rate, soft stroke limits
+  (near an end a command that pushes further is cut to 0).
+* **Arming**: starts disarmed (valve frame: 0 V, ``Enable`` 0). :meth:`arm` checks
+  the preconditions (fresh, valid sensor frames, pressures below the trip, no estop);
+  :meth:`disarm`, :meth:`estop` and every fault return to the safe command at once.
+  Faults latch until the next successful :meth:`arm`: command watchdog, sensor
+  watchdog, over-pressure, bus fault.
+* **Transitions** are appended to :attr:`events` once each, with their cause, for
+  ``/rosout``, ``bridge_status`` and ``/diagnostics``.
+
+Lockstep (``lockstep=True``, the emulator steps sample k+1 only on the valve frame
+for sample k): while disarmed the bridge withholds the valve frame, so simulated time
+does not run away; :meth:`arm` answers the current sample at once.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from dataclasses import dataclass, field
+from typing import Any
+
+from elhs_core.flags import (
+    FLAG_P1_INVALID,
+    FLAG_P2_INVALID,
+    FLAG_POSITION_INVALID,
+    FLAG_SAFE_COMMAND_ACTIVE,
+    FLAG_SENSOR_FAULT,
+    FLAG_SUPPLY_INVALID,
+)
+from elhs_core.valve_side import SAFE_COMMAND_V, Applied, ValveSide
+from elhs_daq_bridge.frames import (
+    CONFIG,
+    SENSORS_A,
+    SENSORS_B,
+    SETPOINT,
+    Calibration,
+    Codec,
+    FrameChecker,
+)
+
+__all__ = ["ARMED", "DISARMED", "FAULT", "BridgeCore", "Frame", "Sample"]
+
+DISARMED, ARMED, FAULT = 0, 1, 2  # the same values as elhs_msgs/BridgeStatus.STATE_*
+_SEQ_MOD = 1 << 16
+
+
+@dataclass(frozen=True)
+class Frame:
+    """A frame to send: id and payload."""
+
+    frame_id: int
+    data: bytes
+
+
+@dataclass
+class Sample:
+    """One published state sample, SI units (NaN + flag for a missing channel)."""
+
+    seq: int
+    daq_seq: int
+    position_m: float
+    p1_pa: float
+    p2_pa: float
+    supply_pa: float
+    flags: int
+    valve_command_v: float  # what the valve was given over the period ending here
+
+
+@dataclass
+class _Pending:
+    daq_seq: int
+    a: dict[str, float] | None = None
+    b: dict[str, float] | None = None
+    t_first: float = 0.0
+
+
+@dataclass
+class BridgeCore:
+    codec: Codec
+    calibration: Calibration
+    params: Any  # elhs_core.node_params.BridgeParams
+    rated_voltage_v: float = 10.0
+    seq_window: int = 50
+    period_s: float = 1e-3
+    lockstep: bool = False
+    state: int = DISARMED
+    estopped: bool = False
+    faults: list[str] = field(default_factory=list)
+    events: list[str] = field(default_factory=list)
+    counters: dict[str, int] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.checker = FrameChecker(self.codec)
+        timeout = self.params.lockstep_timeout_s if self.lockstep else self.params.command_timeout_s
+        self.valve = ValveSide(self.rated_voltage_v, timeout, self.seq_window)
+        self.counters.update(
+            {
+                "samples": 0,
+                "incomplete_samples": 0,
+                "frames_sent": 0,
+                "bus_error_frames": 0,
+                "reconnects": 0,
+                "safe_frames": 0,
+            }
+        )
+        self._pending: _Pending | None = None
+        self._seq_of_daq: OrderedDict[int, int] = OrderedDict()  # daq SampleSeq -> seq
+        self._last_sensor_t = {SENSORS_A: -math.inf, SENSORS_B: -math.inf}
+        self._last_sample: Sample | None = None
+        self._sent_v = SAFE_COMMAND_V  # setpoint of the last valve frame
+        self._sent_t = -math.inf
+        self._answered_daq: int | None = None  # daq seq of the last valve frame sent
+        self._applied_v = SAFE_COMMAND_V
+        self._applied_flags = 0
+        self._last_command_t = -math.inf
+        self._held: tuple[float, int] | None = None  # the last command while not armed
+        self._ever_armed = False
+        self.accepting = True
+        self.done = False  # bridge.stop_after_samples reached: disarmed, nothing published
+        self.bus_state = "active"
+
+    # -- transitions -----------------------------------------------------------------
+    def _event(self, text: str) -> None:
+        self.events.append(text)
+
+    def fault(self, cause: str) -> list[Frame]:
+        """Latch a fault (once per cause while latched): safe command at once."""
+        if cause not in self.faults:
+            self.faults.append(cause)
+            self._event(f"fault: {cause}")
+        self.state = FAULT
+        return self._safe_frames(self._sent_t)
+
+    def arm(self, now: float) -> tuple[bool, str, list[Frame]]:
+        """Arm if every precondition holds: (ok, reason, frames to send)."""
+        why = self._arm_refusal(now)
+        if why:
+            self._event(f"arm refused: {why}")
+            return False, why, []
+        self.faults.clear()
+        self.state = ARMED
+        self._ever_armed = True
+        self.valve = ValveSide(self.rated_voltage_v, self.valve.command_timeout_s, self.seq_window)
+        self._last_command_t = now
+        if self._last_sample is not None:
+            self.valve.published(self._last_sample.seq)
+        self._event("armed")
+        frames: list[Frame] = []
+        # lockstep: the current sample is answered with its command, which may have
+        # come while disarmed (then now) or is still to come (then when it does)
+        if self.lockstep and self._last_sample is not None and self._held is not None:
+            v, seq = self._held
+            if seq == self._last_sample.seq:
+                self.valve.offer(v, seq, now)
+                frames = self._apply(self.valve.step(now), now)
+        return True, "armed", frames
+
+    def _arm_refusal(self, now: float) -> str:
+        if self.estopped:
+            return "emergency stop latched (publish false on estop first)"
+        if self.bus_state in ("bus_off", "disconnected"):
+            return f"CAN bus {self.bus_state}"
+        s = self._last_sample
+        fresh_limit = (
+            self.params.lockstep_timeout_s if self.lockstep else self.params.sensor_timeout_s
+        )
+        for name, t in self._last_sensor_t.items():
+            if now - t > fresh_limit:
+                return f"sensor frame {name} not fresh ({(now - t) * 1e3:.1f} ms old)"
+        if s is None:
+            return "no sensor sample yet"
+        invalid = s.flags & (
+            FLAG_POSITION_INVALID | FLAG_P1_INVALID | FLAG_P2_INVALID | FLAG_SENSOR_FAULT
+        )
+        if invalid:
+            return f"the last sample is invalid (flags {invalid:#x})"
+        for name, v in (("P1", s.p1_pa), ("P2", s.p2_pa), ("supply", s.supply_pa)):
+            if math.isfinite(v) and not 0.0 <= v <= self.params.over_pressure_pa:
+                limit = self.params.over_pressure_pa / 1e6
+                return f"{name} = {v / 1e6:.2f} MPa outside [0, {limit:g}] MPa"
+        return ""
+
+    def disarm(self, cause: str = "operator") -> list[Frame]:
+        if self.state != DISARMED:
+            self._event(f"disarmed: {cause}")
+        self.state = DISARMED
+        return self._safe_frames(self._sent_t)
+
+    def estop(self, active: bool) -> list[Frame]:
+        if active and not self.estopped:
+            self.estopped = True
+            self._event("emergency stop")
+            return self.fault("emergency stop")
+        if not active and self.estopped:
+            self.estopped = False
+            self._event("emergency stop released (arm again to run)")
+        return []
+
+    # -- frames in -------------------------------------------------------------------
+    def on_frame(
+        self, frame_id: int, data: bytes, now: float, is_remote: bool = False
+    ) -> list[Sample]:
+        """A received frame; the samples it completes (usually 0 or 1)."""
+        checked = self.checker.check(frame_id, data, is_remote)
+        if checked is None:
+            return []
+        name, signals = checked
+        if name not in (SENSORS_A, SENSORS_B):
+            return []  # DAQ_STATUS and our own frames: nothing to assemble
+        self._last_sensor_t[name] = now
+        if not self.accepting or self.done:
+            return []
+        daq_seq = int(signals["SampleSeq"])
+        out: list[Sample] = []
+        p = self._pending
+        if p is not None and p.daq_seq != daq_seq:
+            if self._is_newer(daq_seq, p.daq_seq):
+                out.append(self._publish(p))  # the other frame of it never came
+                p = None
+            else:
+                return []  # a frame of an older sample: too late
+        if p is None:
+            if daq_seq in self._seq_of_daq:
+                return out  # a sample published already (lockstep hold repeats it)
+            p = self._pending = _Pending(daq_seq, t_first=now)
+        if name == SENSORS_A:
+            p.a = signals
+        else:
+            p.b = signals
+        if p.a is not None and p.b is not None:
+            out.append(self._publish(p))
+        return out
+
+    @staticmethod
+    def _is_newer(a: int, b: int) -> bool:
+        return 0 < (a - b) % _SEQ_MOD < _SEQ_MOD // 2
+
+    def _publish(self, p: _Pending) -> Sample:
+        self._pending = None
+        cal = self.calibration
+        flags = 0
+        x = p1 = p2 = ps = math.nan
+        if p.a is not None:
+            x = cal.position.to_si(p.a["PositionVoltage"])
+            p1 = cal.p1.to_si(p.a["P1Voltage"])
+            if p.a.get("AdcFault"):
+                flags |= FLAG_SENSOR_FAULT
+        if p.b is not None:
+            p2 = cal.p2.to_si(p.b["P2Voltage"])
+            ps = cal.supply.to_si(p.b["SupplyVoltage"])
+            if p.b.get("AdcFault"):
+                flags |= FLAG_SENSOR_FAULT
+        if p.a is None or p.b is None:
+            self.counters["incomplete_samples"] += 1
+        for value, bit in (
+            (x, FLAG_POSITION_INVALID),
+            (p1, FLAG_P1_INVALID),
+            (p2, FLAG_P2_INVALID),
+            (ps, FLAG_SUPPLY_INVALID),
+        ):
+            if not math.isfinite(value):
+                flags |= bit
+        seq = self.counters["samples"]
+        self.counters["samples"] += 1
+        self._seq_of_daq[p.daq_seq] = seq
+        while len(self._seq_of_daq) > 1000:
+            self._seq_of_daq.popitem(last=False)
+        sample = Sample(seq, p.daq_seq, x, p1, p2, ps, flags | self._applied_flags, self._applied_v)
+        self._last_sample = sample
+        self.valve.published(seq)
+        for v in (p1, p2, ps):
+            if math.isfinite(v) and v > self.params.over_pressure_pa and self.state == ARMED:
+                self.fault(
+                    f"over-pressure: {v / 1e6:.2f} MPa > {self.params.over_pressure_pa / 1e6:g} MPa"
+                )
+        return sample
+
+    def sample_frames(self, sample: Sample, now: float) -> list[Frame]:
+        """What goes out when a sample is published. Armed: nothing until the command
+        for it arrives. Not armed: the safe frame (Enable 0), which also keeps the
+        DAQ's watchdog fed; in lockstep before the first arm, nothing (the emulator
+        holds its time until the bridge is armed)."""
+        if self.state == ARMED or (self.lockstep and not self._ever_armed):
+            return []
+        return self._safe_frames(now)
+
+    # -- commands in -----------------------------------------------------------------
+    def on_command(
+        self, voltage_v: float, state_seq: int, now: float, trusted: bool
+    ) -> list[Frame]:
+        """A ValveCommand: the valve frame it gives (the valve side's rules, then limits)."""
+        if self.state != ARMED:
+            self._held = (voltage_v, state_seq)
+            return []
+        taken = self.valve.offer(voltage_v, state_seq, now, authorised=trusted)
+        if not taken:
+            return []
+        self._last_command_t = now
+        if self.lockstep and self.valve.held_seq() != self._current_seq():
+            return []
+        return self._apply(self.valve.step(now), now)
+
+    def _current_seq(self) -> int | None:
+        return None if self._last_sample is None else self._last_sample.seq
+
+    def _apply(self, applied: Applied, now: float) -> list[Frame]:
+        v = applied.voltage_v
+        flags = applied.flags
+        safe = bool(flags & FLAG_SAFE_COMMAND_ACTIVE)
+        if not safe:
+            v = self._limit(v, now)
+        frames = self._valve_frame(v, enable=not safe, flags=flags, now=now)
+        n = int(self.params.stop_after_samples)
+        s = self._last_sample
+        if n and s is not None and s.seq >= n - 1 and frames:
+            self.done = True
+            self.state = DISARMED
+            self._event(f"disarmed: run complete ({n} samples)")
+        return frames
+
+    def _limit(self, v: float, now: float) -> float:
+        b = self.params
+        v = max(-b.max_command_v, min(b.max_command_v, v))
+        # lockstep: one sample period per frame; real time: the wall time since the last
+        dt = self.period_s if self.lockstep else now - self._sent_t
+        if math.isfinite(dt):
+            step = b.slew_rate_v_s * max(dt, 0.0)
+            v = max(self._sent_v - step, min(self._sent_v + step, v))
+        s = self._last_sample
+        x = s.position_m if s is not None else math.nan
+        if (x >= b.soft_stroke_max_m and v > 0) or (x <= b.soft_stroke_min_m and v < 0):
+            self.counters["soft_limit_cuts"] = self.counters.get("soft_limit_cuts", 0) + 1
+            v = SAFE_COMMAND_V
+        return v
+
+    def _safe_frames(self, now: float) -> list[Frame]:
+        self.counters["safe_frames"] += 1
+        return self._valve_frame(
+            SAFE_COMMAND_V, enable=False, flags=FLAG_SAFE_COMMAND_ACTIVE, now=now
+        )
+
+    def _valve_frame(self, v: float, enable: bool, flags: int, now: float) -> list[Frame]:
+        s = self._last_sample
+        daq_seq = s.daq_seq if s is not None else 0
+        if self.lockstep and self._answered_daq == daq_seq:
+            return []  # each sample is answered once: the emulator steps on it
+        data = self.codec.encode(
+            SETPOINT, {"SetpointVoltage": v, "Enable": int(enable), "SampleSeq": daq_seq}
+        )
+        self._sent_v = v
+        if math.isfinite(now):
+            self._sent_t = now
+        self._answered_daq = daq_seq
+        self._applied_v = v
+        self._applied_flags = flags & FLAG_SAFE_COMMAND_ACTIVE
+        self.counters["frames_sent"] += 1
+        return [Frame(self.codec.frame_id(SETPOINT), data)]
+
+    def config_frame(self) -> Frame:
+        """DAQ_CONFIG: the DAQ's own output watchdog (the valve goes safe if we die)."""
+        self.counters["frames_sent"] += 1
+        data = self.codec.encode(CONFIG, {"OutputWatchdogMs": self.params.output_watchdog_ms})
+        return Frame(self.codec.frame_id(CONFIG), data)
+
+    # -- watchdogs -------------------------------------------------------------------
+    def tick(self, now: float) -> list[Frame]:
+        """Periodic checks (the notifier never calls on silence): command and sensor
+        watchdogs while armed."""
+        if self.state != ARMED:
+            return []
+        b = self.params
+        cmd_limit = b.lockstep_timeout_s if self.lockstep else b.command_timeout_s
+        if now - self._last_command_t > cmd_limit:
+            silent_ms = (now - self._last_command_t) * 1e3
+            return self.fault(f"command watchdog: no valid command for {silent_ms:.1f} ms")
+        sensor_limit = b.lockstep_timeout_s if self.lockstep else b.sensor_timeout_s
+        for name, t in self._last_sensor_t.items():
+            if now - t > sensor_limit:
+                return self.fault(f"sensor watchdog: {name} silent for {(now - t) * 1e3:.1f} ms")
+        return []
+
+    def bus_error(self, kind: str) -> list[Frame]:
+        """An error frame, error-passive, bus-off or a vanished interface."""
+        if kind == "error_frame":
+            self.counters["bus_error_frames"] += 1
+            return []
+        if self.bus_state != kind:
+            self._event(f"bus {kind}")
+        self.bus_state = kind
+        return self.fault(f"CAN bus {kind}")
+
+    def reconnected(self) -> None:
+        self.counters["reconnects"] += 1
+        self.bus_state = "active"
+        self.checker.resync()
+        self._event("bus reconnected (stays disarmed until armed)")
+        if self.state == ARMED:
+            self.state = FAULT

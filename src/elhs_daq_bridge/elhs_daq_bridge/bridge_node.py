@@ -1,0 +1,340 @@
+"""``daq_bridge``: the bench's CAN bus <-> the suite's topics (node ``/elhs/daq_bridge``).
+
+Publishes ``state`` (CylinderState, the same message and meaning as ``plant_sim``'s:
+one sample when its sensor frames are complete, ``seq`` counting samples, a missing
+channel NaN with its FLAG_*_INVALID bit) and ``bridge_status`` (BridgeStatus, at
+``bridge.status_rate_hz`` and on every transition); takes ``command`` (ValveCommand)
+exactly as ``plant_sim`` does (the valve side's rules of
+:class:`elhs_core.valve_side.ValveSide`, ``command_source`` only), then the bridge's
+output limits, and sends the ``VALVE_SETPOINT`` frame. The controller and the EDO
+cannot tell it from the simulator.
+
+Safety (:class:`elhs_daq_bridge.bridge_core.BridgeCore`): starts **disarmed** (the
+valve frame carries 0 V with ``Enable`` 0) until ``~/arm`` (std_srvs/Trigger) is
+called and every precondition holds; ``~/disarm`` and a true on ``estop``
+(std_msgs/Bool, latched until a false and a new arm) return to the safe command at
+once; the command and sensor watchdogs, the over-pressure trip and bus faults latch
+a fault until the next arm. At bring-up the DAQ's own output watchdog is set
+(``DAQ_CONFIG``, ``bridge.output_watchdog_ms``), so the valve goes safe even if this
+process dies. Bus faults are reported and the interface is reopened by itself; the
+bridge stays disarmed until armed again. Every transition is logged once with its
+cause on ``/rosout``, ``bridge_status`` and ``/diagnostics``.
+
+Threads: python-can's notifier thread receives the frames and publishes each
+completed sample at once (rclpy publishers are thread-safe), the executor thread
+takes the commands and runs the watchdogs; one lock guards the bridge's state.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import can
+from std_msgs.msg import Bool
+from std_srvs.srv import Trigger
+
+from elhs_core.node_params import BridgeParams
+from elhs_daq_bridge.bridge_core import ARMED, BridgeCore, Frame, Sample
+from elhs_daq_bridge.frames import Calibration, Codec
+from elhs_msgs.msg import BridgeStatus, CylinderState, ValveCommand
+from elhs_ros import topics
+from elhs_ros.convert import set_stamp
+from elhs_ros.node import ERROR, OK, WARN, ElhsNode, spin_nodes
+
+__all__ = ["BridgeNode", "main"]
+
+BRIDGE_STATUS = "bridge_status"
+ESTOP = "estop"
+
+
+class BridgeNode(ElhsNode):
+    def __init__(self) -> None:
+        super().__init__("daq_bridge", ("loop", "plant"), (), (BridgeParams,))
+        p = self.cfg.params
+        b: BridgeParams = self.cfg.section(BridgeParams)
+        self.bp = b
+        self.period_ns = round(1e9 / p.loop.rate_hz)
+        self.codec = Codec(Path(b.dbc_file) if b.dbc_file else None)
+        self.core = BridgeCore(
+            self.codec,
+            Calibration.from_params(b),
+            b,
+            rated_voltage_v=p.plant.rated_voltage_v,
+            seq_window=self.common.seq_window,
+            period_s=p.loop.period_s,
+            lockstep=self.mode == "lockstep",
+        )
+        self.lock = threading.Lock()
+        self.state_pub = self.stream_publisher(CylinderState, topics.STATE)
+        self.status_pub = self.create_publisher(
+            BridgeStatus, BRIDGE_STATUS, topics.diagnostics_qos()
+        )
+        self.control_subscription(
+            ValveCommand, topics.COMMAND, self._on_command, source=self.common.command_source
+        )
+        self._cmd_guard = self.source_guards[-1]
+        self.create_subscription(Bool, ESTOP, self._on_estop, topics.diagnostics_qos())
+        self.create_service(Trigger, "~/arm", self._on_arm)
+        self.create_service(Trigger, "~/disarm", self._on_disarm)
+        self._state = CylinderState()
+        self._status = BridgeStatus()
+        self.bus: can.BusABC | None = None
+        self.notifier: can.Notifier | None = None
+        self._next_reconnect = 0.0
+        self._reopen = False
+        self._done_reported = False
+        self._next_status = 0.0
+        self._next_config = 0.0
+        self._status_period = 1.0 / b.status_rate_hz
+        self._sent_at: dict[int, float] = {}
+        self.frame_to_state_us: list[float] = []
+        self.command_to_frame_us: list[float] = []
+        self.health = "disarmed"
+        self.latencies_us: list[float] = []
+        self.core.accepting = False  # until every endpoint is matched (no state lost)
+        self._open()
+
+    # -- bus ----------------------------------------------------------------------------
+    def _open(self) -> None:
+        b = self.bp
+        kwargs: dict[str, Any] = {"interface": b.interface, "channel": b.channel}
+        if b.interface not in ("virtual", "remote"):
+            kwargs["bitrate"] = b.bitrate
+            if b.fd:
+                kwargs.update(fd=True, data_bitrate=b.data_bitrate)
+        try:
+            self.bus = can.Bus(**kwargs)
+        except Exception as exc:  # any interface error: report, retry later
+            self.bus = None
+            with self.lock:
+                self._send(self.core.bus_error("disconnected"))
+            self._log_events()
+            self.get_logger().error(f"CAN interface {b.interface}:{b.channel} not open: {exc}")
+            self._next_reconnect = time.monotonic() + b.reconnect_period_s
+            return
+        self.notifier = can.Notifier(self.bus, [self._on_frame], timeout=0.1)
+        with self.lock:
+            if self.core.bus_state != "active":
+                self.core.reconnected()
+            self._send([self.core.config_frame()])
+        self._next_config = time.monotonic() + 1.0
+        self._log_events()
+
+    def _close(self) -> None:
+        if self.notifier is not None:
+            self.notifier.stop(timeout=1.0)
+            self.notifier = None
+        if self.bus is not None:
+            with contextlib.suppress(Exception):  # a vanished interface may not shut down
+                self.bus.shutdown()
+            self.bus = None
+
+    def _send(self, frames: list[Frame]) -> None:
+        bus = self.bus
+        if bus is None:
+            return
+        for f in frames:
+            try:
+                bus.send(can.Message(arbitration_id=f.frame_id, data=f.data, is_extended_id=False))
+            except Exception as exc:  # can.CanError, a closed socket...
+                self.count("send_errors")
+                self.get_logger().error(f"CAN send failed: {exc}")
+                self._bus_lost("disconnected")
+                return
+
+    def _bus_lost(self, kind: str) -> None:
+        self.core.bus_error(kind)
+        self._next_reconnect = time.monotonic() + self.bp.reconnect_period_s
+        self._reopen = True
+
+    # -- frames in (notifier thread) -------------------------------------------------------
+    def _on_frame(self, msg: can.Message) -> None:
+        now = time.monotonic()
+        with self.lock:
+            if msg.is_error_frame:
+                self._send(self.core.bus_error("error_frame"))
+                return
+            samples = self.core.on_frame(
+                msg.arbitration_id, bytes(msg.data), now, msg.is_remote_frame
+            )
+            for s in samples:
+                self._publish(s, now)
+                self._send(self.core.sample_frames(s, now))
+
+    def _publish(self, s: Sample, t_frame: float) -> None:
+        m = self._state
+        set_stamp(m.header.stamp, s.seq * self.period_ns)
+        m.seq = s.seq
+        m.position_m = s.position_m
+        m.p1_pa = s.p1_pa
+        m.p2_pa = s.p2_pa
+        m.supply_pressure_pa = s.supply_pa
+        m.valve_command_v = s.valve_command_v
+        m.flags = s.flags
+        self.send(self.state_pub, m)
+        t = time.monotonic()
+        self.frame_to_state_us.append((t - t_frame) * 1e6)
+        self._sent_at[s.seq] = t
+        self._sent_at.pop(s.seq - 200, None)
+
+    # -- commands in (executor thread) -------------------------------------------------------
+    def _on_command(self, msg: ValveCommand, trusted: bool) -> None:
+        now = time.monotonic()
+        sent = self._sent_at.get(msg.state_seq)
+        if sent is not None and self.mode == "realtime":
+            self.latencies_us.append((now - sent) * 1e6)
+        with self.lock:
+            if not trusted and self.core.state == ARMED:
+                self._send(self.core.fault("foreign publisher on command"))
+            frames = self.core.on_command(msg.voltage_v, msg.state_seq, now, trusted)
+            self._send(frames)
+        if frames:
+            self.command_to_frame_us.append((time.monotonic() - now) * 1e6)
+        self._log_events()
+        if self.core.done and not self._done_reported:
+            self._done_reported = True  # the orchestrator waits for it
+            self.publish_diagnostics()
+
+    def _on_estop(self, msg: Bool) -> None:
+        with self.lock:
+            self._send(self.core.estop(bool(msg.data)))
+        self._log_events()
+        self.publish_status()
+
+    def _on_arm(self, request: Any, response: Any) -> Any:
+        with self.lock:
+            ok, why, frames = self.core.arm(time.monotonic())
+            self._send(frames)
+        response.success = ok
+        response.message = why
+        self._log_events()
+        self.publish_status()
+        return response
+
+    def _on_disarm(self, request: Any, response: Any) -> Any:
+        with self.lock:
+            self._send(self.core.disarm("operator (~/disarm)"))
+        response.success = True
+        response.message = "disarmed"
+        self._log_events()
+        self.publish_status()
+        return response
+
+    # -- loop ---------------------------------------------------------------------------------
+    def next_wake(self, now: float) -> float:
+        return min(super().next_wake(now), 0.001)
+
+    def poll(self, now: float) -> None:
+        if not self.core.accepting and self.ready():
+            with self.lock:
+                self.core.accepting = True
+        with self.lock:
+            frames = self.core.tick(now)
+            if self._cmd_guard.present and self.core.state == ARMED:
+                frames += self.core.fault(
+                    "foreign publisher on command: " + ", ".join(self._cmd_guard.present)
+                )
+            self._send(frames)
+        if self._reopen and now >= self._next_reconnect:
+            self._reopen = False
+            self._close()
+            self._open()
+        elif self.bus is None and now >= self._next_reconnect:
+            self._open()
+        if now >= self._next_config and self.bus is not None:
+            with self.lock:
+                self._send([self.core.config_frame()])
+            self._next_config = now + 1.0
+        self._log_events()
+        if now >= self._next_status:
+            self._next_status = now + self._status_period
+            self.publish_status()
+        super().poll(now)
+
+    def _log_events(self) -> None:
+        with self.lock:
+            events, self.core.events = self.core.events, []
+        for e in events:
+            if "fault" in e or "refused" in e or "bus" in e:
+                self.get_logger().warning(e)
+            else:
+                self.get_logger().info(e)
+            self.count("transitions")
+            self._status.last_transition = e
+
+    def publish_status(self) -> None:
+        c = self.core
+        st = self._status
+        st.header.stamp = self.get_clock().now().to_msg()
+        with self.lock:
+            st.state = c.state
+            st.estop = c.estopped
+            st.faults = list(c.faults)
+            st.command_v = float(c._sent_v)
+            k = c.checker.counters
+            st.samples = c.counters["samples"]
+            st.frames_received = k["received"]
+            st.frames_used = k["used"]
+            st.frames_sent = c.counters["frames_sent"]
+            st.rejected_unknown_id = k["unknown_id"]
+            st.rejected_bad_length = k["bad_length"]
+            st.rejected_bad_crc = k["bad_crc"]
+            st.rejected_repeated_counter = k["repeated_counter"]
+            st.rejected_counter_jump = k["counter_jump"]
+            st.rejected_undecodable = k["undecodable"]
+            st.incomplete_samples = c.counters["incomplete_samples"]
+            st.bus_state = c.bus_state
+            st.bus_error_frames = c.counters["bus_error_frames"]
+            st.reconnects = c.counters["reconnects"]
+        self.status_pub.publish(st)
+
+    def diagnostic_values(self) -> dict[str, Any]:
+        c = self.core
+        names = {0: "disarmed", 1: "armed", 2: "fault"}
+        self.health = names[c.state] + (": " + "; ".join(c.faults) if c.faults else "")
+        if c.done:
+            self.health = "done: run complete, disarmed"
+        self.level = ERROR if c.faults else (OK if c.state == ARMED or c.done else WARN)
+        out: dict[str, Any] = {
+            "bridge state": names[c.state],
+            "bus": c.bus_state,
+            "done": c.done,
+        }
+        out.update({f"frames {k}": v for k, v in c.checker.counters.items()})
+        out.update(c.counters)
+        out.update({f"valve {k}": v for k, v in c.valve.counters.items()})
+        return out
+
+    def on_stop(self, spin_once: Any) -> None:
+        with self.lock:
+            self._send(self.core.disarm("node stopping"))
+        self._log_events()
+        self._close()
+
+    def stats(self) -> dict[str, Any]:
+        out = super().stats()
+        # the valve side's counters where the summary looks for them (as plant_sim's)
+        out["counters"].update(self.core.valve.counters)
+        out["counters"]["faults_latched"] = len(self.core.faults)
+        out["frame_to_state_us"] = self.frame_to_state_us
+        if self.mode == "realtime":
+            out["latencies_us"] = self.latencies_us
+        out["command_to_frame_us"] = self.command_to_frame_us
+        out["valve"] = dict(self.core.valve.counters)
+        out["bridge"] = dict(self.core.counters)
+        out["frames"] = dict(self.core.checker.counters)
+        return out
+
+
+def main(args: list[str] | None = None) -> int:
+    return spin_nodes(lambda: [BridgeNode()], args)
+
+
+if __name__ == "__main__":
+    import sys
+
+    sys.exit(main())

@@ -1,0 +1,390 @@
+"""The bench behind the bus: ``python -m elhs_daq_bridge.emulator`` (not a ROS node).
+
+It plays what the real bench has and ROS never sees: the cylinder (the core's own
+plant model, :func:`elhs_core.assembly.make_plant`, the one ``plant_sim`` and the
+offline runner use), a 16-bit DAQ that samples its sensors once per period and sends
+them as ``DAQ_SENSORS_A``/``B`` (the ADC's quantisation is the DBC signal's), and the
+valve input the DAQ drives from ``VALVE_SETPOINT`` frames. Like the real DAQ it checks
+every frame's CRC and alive counter, and it enforces its own output watchdog: no valid
+enabled setpoint for ``OutputWatchdogMs`` (set by ``DAQ_CONFIG``) and the output goes
+to 0 V, whatever the bridge does, also when the bridge process is killed.
+
+Transports: ``--interface virtual`` (python-can's, within one process: tests) or
+``--serve PORT``: the emulator opens a virtual channel in its process and serves it
+over python-can-remote on **127.0.0.1** only (the bridge connects with
+``bridge.interface: remote``, ``bridge.channel: ws://127.0.0.1:PORT/``). On a bench
+PC with ``vcan0``: ``--interface socketcan --channel vcan0``.
+
+Modes: ``realtime``: one sample per period on the wall clock, the output held between
+setpoints (zero-order hold). ``lockstep``: sample k+1 is taken only when the setpoint
+answering sample k has arrived (while it waits, sample k's frames are repeated every
+10 ms, as a DAQ that keeps sampling a frozen plant would), so a lockstep run over CAN
+is deterministic.
+
+Fault injection (``--drop``, ``--duplicate``, ``--corrupt``, ``--delay-ms`` with a
+rate each, ``--silent-sensor A|B`` from ``--fault-after`` s, ``--bus-off-after`` s for
+``--bus-off-s``): the bridge's tests use it. ``--truth FILE`` writes what the valve
+really got, per sample (NPZ), for the tests and for analysis.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import random
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import can
+import numpy as np
+
+from elhs_core.assembly import make_plant
+from elhs_core.errors import ParameterError
+from elhs_core.node_params import BridgeParams, node_section
+from elhs_core.paramfile import load_params_file, parse_set
+from elhs_core.params import SuiteParams, from_mapping
+from elhs_core.valve_side import SAFE_COMMAND_V
+from elhs_daq_bridge.frames import (
+    CONFIG,
+    SENSORS_A,
+    SENSORS_B,
+    SETPOINT,
+    STATUS,
+    Calibration,
+    Codec,
+    FrameChecker,
+)
+
+__all__ = ["Emulator", "Faults", "main"]
+
+
+@dataclasses.dataclass
+class Faults:
+    """Injected faults: rates are per frame sent by the emulator."""
+
+    drop: float = 0.0
+    duplicate: float = 0.0
+    corrupt: float = 0.0
+    delay_rate: float = 0.0
+    delay_ms: float = 0.0
+    silent_sensor: str = ""  # "A" or "B": that frame is no longer sent after fault_after
+    fault_after_s: float = 0.0
+    bus_off_after_s: float = -1.0  # < 0: never
+    bus_off_s: float = 0.0
+    seed: int = 7
+
+
+class Emulator:
+    """The bench: plant, DAQ and valve input, on one python-can bus."""
+
+    def __init__(
+        self,
+        bus: can.BusABC,
+        params: SuiteParams,
+        bridge: BridgeParams,
+        lockstep: bool,
+        steps: int,
+        faults: Faults | None = None,
+        codec: Codec | None = None,
+    ) -> None:
+        self.bus = bus
+        plant_params = dataclasses.replace(params.plant, adc_bits=0)  # the DBC quantises
+        self.plant = make_plant(dataclasses.replace(params, plant=plant_params))
+        self.dt_s = params.loop.period_s
+        self.rated_v = params.plant.rated_voltage_v
+        self.supply_pa = params.model.supply_pressure_pa  # a constant supply, measured
+        self.codec = codec or Codec()
+        self.checker = FrameChecker(self.codec)
+        self.cal = Calibration.from_params(bridge)
+        self.lockstep = lockstep
+        self.steps = steps
+        self.faults = faults or Faults()
+        self._rng = random.Random(self.faults.seed)
+        self.watchdog_s = math.inf  # until DAQ_CONFIG: no watchdog, output 0 V
+        self.configured = False
+        self.output_v = SAFE_COMMAND_V
+        self.enabled = False
+        self.tripped = False
+        self._last_setpoint_t = -math.inf
+        self._answer: dict[int, float] = {}  # daq seq -> setpoint answering it
+        self._lock = threading.Lock()
+        self.k = 0
+        self.log: list[tuple[int, float, float, float]] = []  # seq, u applied, x, t_wall
+        self.counters: dict[str, int] = {
+            "setpoints": 0,
+            "watchdog_trips": 0,
+            "frames_sent": 0,
+            "dropped": 0,
+            "corrupted": 0,
+            "duplicated": 0,
+            "delayed": 0,
+        }
+        self._t0 = time.monotonic()
+        self._measured: Any = None
+
+    # -- bus in -----------------------------------------------------------------------
+    def on_message(self, msg: can.Message) -> None:
+        """A frame from the bus (notifier thread)."""
+        if msg.is_error_frame:
+            return
+        checked = self.checker.check(msg.arbitration_id, bytes(msg.data), msg.is_remote_frame)
+        if checked is None:
+            return
+        name, sig = checked
+        now = time.monotonic()
+        with self._lock:
+            if name == CONFIG:
+                self.watchdog_s = float(sig["OutputWatchdogMs"]) * 1e-3
+                self.configured = True
+            elif name == SETPOINT:
+                self.counters["setpoints"] += 1
+                v = float(sig["SetpointVoltage"])
+                v = max(-self.rated_v, min(self.rated_v, v))  # the DAC's range
+                self.enabled = bool(sig["Enable"])
+                self.output_v = v if self.enabled else SAFE_COMMAND_V
+                self._last_setpoint_t = now
+                self.tripped = False
+                self._answer[int(sig["SampleSeq"])] = self.output_v
+
+    # -- bus out ----------------------------------------------------------------------
+    def _send(self, name: str, signals: dict[str, float]) -> None:
+        data = self.codec.encode(name, signals)
+        f = self.faults
+        if f.bus_off_after_s >= 0:
+            t = time.monotonic() - self._t0
+            if f.bus_off_after_s <= t < f.bus_off_after_s + f.bus_off_s:
+                return  # the bus is off: nothing reaches the bridge
+        if self._rng.random() < f.drop:
+            self.counters["dropped"] += 1
+            return
+        if self._rng.random() < f.corrupt:
+            self.counters["corrupted"] += 1
+            i = self._rng.randrange(len(data))
+            data = data[:i] + bytes([data[i] ^ (1 << self._rng.randrange(8))]) + data[i + 1 :]
+        if f.delay_rate and self._rng.random() < f.delay_rate:
+            self.counters["delayed"] += 1
+            time.sleep(f.delay_ms * 1e-3)
+        msg = can.Message(arbitration_id=self.codec.frame_id(name), data=data, is_extended_id=False)
+        self.bus.send(msg)
+        self.counters["frames_sent"] += 1
+        if self._rng.random() < f.duplicate:
+            self.counters["duplicated"] += 1
+            self.bus.send(msg)
+
+    def send_sample(self) -> None:
+        """Send the current sample's frames; one measurement per sample (the lockstep
+        hold repeats it, so the sensor noise draws stay those of plant_sim)."""
+        if self._measured is None or self._measured.seq != self.plant.seq:
+            self._measured = self.plant.measure()
+        y = self._measured
+        seq = y.seq % 65536
+        cal = self.cal
+        f = self.faults
+        silent = f.silent_sensor if time.monotonic() - self._t0 >= f.fault_after_s else ""
+        if silent != "A":
+            self._send(
+                SENSORS_A,
+                {
+                    "PositionVoltage": cal.position.to_volts(y.position_m),
+                    "P1Voltage": cal.p1.to_volts(y.p1_pa),
+                    "SampleSeq": seq,
+                    "AdcFault": 0,
+                },
+            )
+        if silent != "B":
+            self._send(
+                SENSORS_B,
+                {
+                    "P2Voltage": cal.p2.to_volts(y.p2_pa),
+                    "SupplyVoltage": cal.supply.to_volts(self.supply_pa),
+                    "SampleSeq": seq,
+                    "AdcFault": 0,
+                },
+            )
+
+    def send_status(self) -> None:
+        with self._lock:
+            sig = {
+                "OutputWatchdogMs": min(1000.0, self.watchdog_s * 1e3)
+                if math.isfinite(self.watchdog_s)
+                else 0.0,
+                "WatchdogTripped": int(self.tripped),
+                "OutputEnabled": int(self.enabled),
+                "Configured": int(self.configured),
+                "AppliedVoltage": self.output_v,
+            }
+        self._send(STATUS, sig)
+
+    # -- stepping ---------------------------------------------------------------------
+    def _output(self, now: float) -> float:
+        """The DAQ output for the next period (its watchdog first)."""
+        with self._lock:
+            if self.enabled and now - self._last_setpoint_t > self.watchdog_s:
+                self.enabled = False
+                self.output_v = SAFE_COMMAND_V
+                self.tripped = True
+                self.counters["watchdog_trips"] += 1
+            return self.output_v if self.enabled else SAFE_COMMAND_V
+
+    def _step(self, u: float, now: float) -> None:
+        self.log.append((self.k, u, self.plant.truth().position_m, now - self._t0))
+        self.plant.step(u)
+        self.k += 1
+
+    def run(self, stop: threading.Event) -> None:
+        """Until ``stop``: waits for DAQ_CONFIG, steps ``steps`` samples, then holds the
+        plant where it is and keeps sampling it (as the bench would, until stopped)."""
+        while not self.configured and not stop.is_set():
+            stop.wait(0.005)
+        next_status = time.monotonic()
+        if self.lockstep:
+            self._run_lockstep(stop, next_status)
+        else:
+            self._run_realtime(stop, next_status)
+
+    def _run_realtime(self, stop: threading.Event, next_status: float) -> None:
+        t_next = time.monotonic()
+        self.send_sample()
+        while not stop.is_set():
+            t_next += self.dt_s
+            delay = t_next - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            elif delay < -0.1:  # far behind (machine stalled): resynchronise
+                t_next = time.monotonic()
+            now = time.monotonic()
+            if self.k < self.steps:
+                self._step(self._output(now), now)
+            self.send_sample()  # after the last step: the frozen plant, sampled on
+            if now >= next_status:
+                self.send_status()
+                next_status = now + 0.1
+
+    def _run_lockstep(self, stop: threading.Event, next_status: float) -> None:
+        self.send_sample()
+        last_sent = time.monotonic()
+        while not stop.is_set():
+            seq = self.k % 65536
+            with self._lock:
+                answer = self._answer.pop(seq, None)
+                for old in [s for s in self._answer if s != seq]:
+                    del self._answer[old]
+            now = time.monotonic()
+            if answer is None or self.k >= self.steps:
+                if now - last_sent > 0.01:  # hold: the frozen plant sampled again
+                    self.send_sample()
+                    last_sent = now
+                if now >= next_status:
+                    self.send_status()
+                    next_status = now + 0.1
+                time.sleep(0.0001)
+                continue
+            self._step(answer if self.enabled else SAFE_COMMAND_V, now)
+            self.send_sample()
+            last_sent = now
+
+    def write_truth(self, path: Path) -> None:
+        a = np.array(self.log, dtype=np.float64).reshape(-1, 4)
+        np.savez(
+            path,
+            seq=a[:, 0],
+            valve_command_applied_v=a[:, 1],
+            position_m=a[:, 2],
+            wall_time_s=a[:, 3],
+            counters=json.dumps(self.counters),
+        )
+
+
+def _params(args: argparse.Namespace) -> tuple[SuiteParams, BridgeParams]:
+    mapping: dict[str, Any] = {}
+    if args.params:
+        mapping.update(load_params_file(Path(args.params)))
+    mapping.update(parse_set(args.set))
+    core = {k: v for k, v in mapping.items() if not k.startswith("bridge")}
+    bridge = {k: v for k, v in mapping.items() if k.startswith("bridge")}
+    if "bridge" in mapping and isinstance(mapping["bridge"], dict):
+        bridge = {f"bridge.{k}": v for k, v in mapping["bridge"].items()}
+    for key in [k for k in core if k.split(".", 1)[0] not in ("preset", *SuiteParams.SECTIONS)]:
+        del core[key]  # node parameters of a shared file: not the emulator's
+    return from_mapping(core), node_section(BridgeParams, bridge)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="elhs_daq_bridge.emulator", description=__doc__.splitlines()[0]
+    )
+    parser.add_argument("--interface", default="virtual")
+    parser.add_argument("--channel", default="elhs")
+    parser.add_argument("--serve", type=int, default=0, help="serve the channel on 127.0.0.1:PORT")
+    parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    parser.add_argument("--params", help="parameter file (core sections and bridge.*)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    parser.add_argument("--steps", type=int, default=0, help="0: loop.duration_s * rate")
+    parser.add_argument("--truth", help="write what the valve got per sample (NPZ)")
+    parser.add_argument("--ready-file", help="touched once the bus is open")
+    for name in ("drop", "duplicate", "corrupt", "delay-rate"):
+        parser.add_argument(f"--{name}", type=float, default=0.0)
+    parser.add_argument("--delay-ms", type=float, default=0.0)
+    parser.add_argument("--silent-sensor", choices=("", "A", "B"), default="")
+    parser.add_argument("--fault-after", type=float, default=0.0)
+    parser.add_argument("--bus-off-after", type=float, default=-1.0)
+    parser.add_argument("--bus-off-s", type=float, default=0.0)
+    args = parser.parse_args(argv)
+    try:
+        params, bridge = _params(args)
+    except ParameterError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    steps = args.steps or round(params.loop.duration_s * params.loop.rate_hz)
+    faults = Faults(
+        args.drop,
+        args.duplicate,
+        args.corrupt,
+        args.delay_rate,
+        args.delay_ms,
+        args.silent_sensor,
+        args.fault_after,
+        args.bus_off_after,
+        args.bus_off_s,
+    )
+    server = None
+    if args.serve:
+        from can_remote.server import RemoteServer
+
+        server = RemoteServer(
+            host="127.0.0.1", port=args.serve, interface="virtual", channel=args.channel
+        )
+        threading.Thread(target=server.serve_forever, daemon=True).start()
+        bus = can.Bus(interface="virtual", channel=args.channel)
+    else:
+        bus = can.Bus(interface=args.interface, channel=args.channel)
+    emu = Emulator(bus, params, bridge, args.mode == "lockstep", steps, faults)
+    notifier = can.Notifier(bus, [emu.on_message])
+    if args.ready_file:
+        Path(args.ready_file).touch()
+    stop = threading.Event()
+    import signal
+
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    try:
+        emu.run(stop)
+    finally:
+        if args.truth:
+            emu.write_truth(Path(args.truth))
+        notifier.stop()
+        bus.shutdown()
+        if server is not None:
+            server.shutdown()
+    print(json.dumps({"steps": emu.k, **emu.counters}), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

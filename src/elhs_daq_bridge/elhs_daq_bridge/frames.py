@@ -1,0 +1,231 @@
+"""CAN frames of the bench (DBC file, read with cantools): encode, decode, protect.
+
+Pure functions and small classes, no bus and no ROS, shared by the bridge node and
+the bench emulator. The layout is ``config/elhs_bench.dbc``: two sensor frames per
+sample (``DAQ_SENSORS_A``: position, P1; ``DAQ_SENSORS_B``: P2, supply; both with the
+sample's ``SampleSeq``), the valve setpoint (``VALVE_SETPOINT``), the DAQ's
+configuration (``DAQ_CONFIG``: its output watchdog) and status (``DAQ_STATUS``).
+
+End-to-end protection of every frame, as safety-relevant CAN signals carry it: a
+4-bit ``AliveCounter`` (+1 per frame of that id, mod 16) and a ``CRC`` (CRC-8 SAE
+J1850 over the frame id's two bytes, little-endian, and bytes 0-6). A receiver uses
+a frame only if its length, CRC and counter are right (:class:`FrameChecker`); every
+refusal is counted by reason. All packing is cantools'; the CRC is computed on the
+bytes cantools packed with ``CRC = 0`` and then encoded as a signal.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cantools
+
+__all__ = [
+    "CONFIG",
+    "SENSORS_A",
+    "SENSORS_B",
+    "SETPOINT",
+    "STATUS",
+    "Calibration",
+    "ChannelCalibration",
+    "Codec",
+    "FrameChecker",
+    "crc8_j1850",
+    "default_dbc_path",
+]
+
+SENSORS_A = "DAQ_SENSORS_A"
+SENSORS_B = "DAQ_SENSORS_B"
+SETPOINT = "VALVE_SETPOINT"
+CONFIG = "DAQ_CONFIG"
+STATUS = "DAQ_STATUS"
+_COUNTER_MOD = 16
+_ADC_MAX_V = 10.0 * 65535 / 65536  # the 16-bit ADC's last count
+
+
+def crc8_j1850(data: bytes) -> int:
+    """CRC-8 SAE J1850: polynomial 0x1D, initial value 0xFF, final XOR 0xFF."""
+    crc = 0xFF
+    for byte in data:
+        crc ^= byte
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1D) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
+    return crc ^ 0xFF
+
+
+def default_dbc_path() -> Path:
+    """``config/elhs_bench.dbc`` of the workspace, else the installed copy."""
+    for base in Path(__file__).resolve().parents:
+        candidate = base / "config" / "elhs_bench.dbc"
+        if candidate.is_file():
+            return candidate
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        return Path(get_package_share_directory("elhs_daq_bridge")) / "config" / "elhs_bench.dbc"
+    except Exception:  # no ament index (a plain venv): the workspace copy is the one
+        return Path("config/elhs_bench.dbc")
+
+
+class Codec:
+    """The bench's frames from a DBC file: ``encode`` adds counter and CRC."""
+
+    def __init__(self, dbc: Path | None = None) -> None:
+        db: Any = cantools.database.load_file(str(dbc or default_dbc_path()))
+        self.db = db
+        self.messages: dict[str, Any] = {m.name: m for m in db.messages}
+        for name in (SENSORS_A, SENSORS_B, SETPOINT, CONFIG, STATUS):
+            if name not in self.messages:
+                raise ValueError(f"{dbc}: the DBC has no frame {name}")
+        self.by_id: dict[int, Any] = {m.frame_id: m for m in db.messages}
+        self._counters: dict[str, int] = dict.fromkeys(self.messages, 0)
+
+    def frame_id(self, name: str) -> int:
+        return int(self.messages[name].frame_id)
+
+    def encode(self, name: str, signals: Mapping[str, float]) -> bytes:
+        """The frame's bytes with the next alive counter and the CRC (cantools, strict:
+        a value outside a signal's range raises ``cantools.database.EncodeError``)."""
+        msg = self.messages[name]
+        counter = self._counters[name]
+        self._counters[name] = (counter + 1) % _COUNTER_MOD
+        return self._encode(msg, {**signals, "AliveCounter": counter})
+
+    def encode_with_counter(self, name: str, signals: Mapping[str, float], counter: int) -> bytes:
+        """As :meth:`encode` with a given counter (fault injection, tests)."""
+        return self._encode(self.messages[name], {**signals, "AliveCounter": counter})
+
+    def _encode(self, msg: Any, signals: Mapping[str, float]) -> bytes:
+        values = {**signals, "CRC": 0}
+        raw = bytes(msg.encode(values, strict=True))
+        values["CRC"] = crc8_j1850(_crc_input(msg.frame_id, raw))
+        return bytes(msg.encode(values, strict=True))
+
+    def decode(self, frame_id: int, data: bytes) -> tuple[str, dict[str, float]] | None:
+        """(name, signals) of a frame of the DBC, None for an unknown id."""
+        msg = self.by_id.get(frame_id)
+        if msg is None:
+            return None
+        return msg.name, _floats(msg.decode(bytes(data), decode_choices=False))
+
+
+def _floats(decoded: Any) -> dict[str, float]:
+    return {str(k): float(v) for k, v in decoded.items()}
+
+
+def _crc_input(frame_id: int, data: bytes) -> bytes:
+    return bytes((frame_id & 0xFF, (frame_id >> 8) & 0xFF)) + bytes(data[:7])
+
+
+class FrameChecker:
+    """Length, CRC and alive counter of received frames; counts refusals by reason.
+
+    ``counters``: ``received``, ``used``, ``unknown_id``, ``bad_length``, ``bad_crc``,
+    ``repeated_counter``, ``counter_jump``, ``undecodable``. The first frame of an id
+    (and the first after :meth:`resync`) sets its counter reference; afterwards a frame
+    whose counter is not the previous + 1 (mod 16) is not used, but becomes the new
+    reference, so one lost frame costs one more frame, not the stream.
+    """
+
+    def __init__(self, codec: Codec) -> None:
+        self.codec = codec
+        self.counters: dict[str, int] = dict.fromkeys(
+            (
+                "received",
+                "used",
+                "unknown_id",
+                "bad_length",
+                "bad_crc",
+                "repeated_counter",
+                "counter_jump",
+                "undecodable",
+            ),
+            0,
+        )
+        self._last: dict[int, int] = {}
+
+    def resync(self) -> None:
+        self._last.clear()
+
+    def check(
+        self, frame_id: int, data: bytes, is_remote: bool = False
+    ) -> tuple[str, dict[str, float]] | None:
+        """(name, signals) of a frame that may be used; None (counted) otherwise."""
+        c = self.counters
+        c["received"] += 1
+        msg: Any = self.codec.by_id.get(frame_id)
+        if msg is None or is_remote:
+            c["unknown_id"] += 1
+            return None
+        if len(data) != msg.length:
+            c["bad_length"] += 1
+            return None
+        raw = bytes(data)
+        try:
+            signals = _floats(msg.decode(raw, decode_choices=False))
+        except Exception:  # a payload cantools refuses
+            c["undecodable"] += 1
+            return None
+        if int(signals["CRC"]) != crc8_j1850(_crc_input(frame_id, raw)):
+            c["bad_crc"] += 1
+            return None
+        counter = int(signals["AliveCounter"])
+        last = self._last.get(frame_id)
+        self._last[frame_id] = counter
+        if last is not None:
+            if counter == last:
+                c["repeated_counter"] += 1
+                return None
+            if counter != (last + 1) % _COUNTER_MOD:
+                c["counter_jump"] += 1
+                return None
+        c["used"] += 1
+        return str(msg.name), signals
+
+
+@dataclass(frozen=True)
+class ChannelCalibration:
+    """Voltage -> SI of one sensor channel: ``value = gain * (volts - offset_v)``;
+    a voltage outside ``[min_v, max_v]`` is a broken wire or a failed sensor."""
+
+    offset_v: float
+    gain: float
+    min_v: float
+    max_v: float
+
+    def to_si(self, volts: float) -> float:
+        """The SI value, NaN when the voltage is outside the channel's valid range."""
+        if not (math.isfinite(volts) and self.min_v <= volts <= self.max_v):
+            return math.nan
+        return self.gain * (volts - self.offset_v)
+
+    def to_volts(self, value: float) -> float:
+        """The sensor's voltage for an SI value (the emulator's sensor), within the ADC's
+        range (0 V to 1 count below 10 V)."""
+        return min(_ADC_MAX_V, max(0.0, value / self.gain + self.offset_v))
+
+
+@dataclass(frozen=True)
+class Calibration:
+    position: ChannelCalibration
+    p1: ChannelCalibration
+    p2: ChannelCalibration
+    supply: ChannelCalibration
+
+    @classmethod
+    def from_params(cls, b: Any) -> Calibration:
+        """From the ``bridge.*`` parameters (elhs_core.node_params.BridgeParams)."""
+
+        def ch(prefix: str) -> ChannelCalibration:
+            return ChannelCalibration(
+                getattr(b, f"{prefix}_offset_v"),
+                getattr(b, f"{prefix}_gain"),
+                getattr(b, f"{prefix}_min_v"),
+                getattr(b, f"{prefix}_max_v"),
+            )
+
+        return cls(ch("position"), ch("p1"), ch("p2"), ch("supply"))

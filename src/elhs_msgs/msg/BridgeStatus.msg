@@ -1,0 +1,29 @@
+# Status of the CAN bridge to the bench (elhs_daq_bridge/daq_bridge), published on
+# `bridge_status` at bridge.status_rate_hz and on every transition. The recorder
+# records it, so the bag tells afterwards why the valve went safe.
+
+# Values of `state`.
+uint8 STATE_DISARMED=0   # the valve frame carries the safe command (0 V, Enable 0)
+uint8 STATE_ARMED=1      # commands reach the valve (after the valve side's rules and limits)
+uint8 STATE_FAULT=2      # a fault is latched: safe command until ~/arm clears it
+
+std_msgs/Header header
+uint8 state
+bool estop                     # the `estop` topic latched an emergency stop
+string[] faults                # every fault latched since the last arm, with its cause
+string last_transition         # the last arm / disarm / fault / reconnect, with its cause
+float64 command_v              # setpoint of the last valve frame sent (V)
+uint64 samples                 # samples published on `state`
+uint64 frames_received         # CAN frames received
+uint64 frames_used             # frames that passed length, CRC and alive-counter checks
+uint64 frames_sent             # frames sent (valve setpoint, DAQ configuration)
+uint64 rejected_unknown_id
+uint64 rejected_bad_length
+uint64 rejected_bad_crc
+uint64 rejected_repeated_counter
+uint64 rejected_counter_jump
+uint64 rejected_undecodable
+uint64 incomplete_samples      # samples published with a channel missing (NaN, flagged)
+string bus_state               # active | error_passive | bus_off | disconnected
+uint32 bus_error_frames        # error frames seen
+uint32 reconnects              # times the interface was reopened after a fault
