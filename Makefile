@@ -19,6 +19,7 @@ DURATION ?= 10
 PRESET ?= bench
 OUT ?= results/sim
 MODE ?= lockstep
+PLANT ?= sim
 RUNS ?= runs
 
 WITH_ENV := scripts/with-env.sh
@@ -28,7 +29,7 @@ BUILD_INPUTS := $(shell scripts/build_inputs.sh)
 SIM_ARGS = --controller $(CONTROLLER) --trajectory $(TRAJECTORY) --duration $(DURATION) \
 	--preset $(PRESET) --out $(OUT)
 RUN_ARGS = --controller $(CONTROLLER) --trajectory $(TRAJECTORY) --duration $(DURATION) \
-	--preset $(PRESET) --mode $(MODE) --out $(RUNS) $(if $(COMPOSE),--compose)
+	--preset $(PRESET) --mode $(MODE) --out $(RUNS) $(if $(COMPOSE),--compose) --plant $(PLANT)
 
 .PHONY: help setup run sim test lint bench tune compare analyze lock clean distclean
 
@@ -37,7 +38,8 @@ help:
 	@echo "make sim     offline closed-loop simulation (CONTROLLER=$(CONTROLLER)"
 	@echo "             TRAJECTORY=$(TRAJECTORY) DURATION=$(DURATION) PRESET=$(PRESET) OUT=$(OUT))"
 	@echo "make run     the ROS node suite, one run recorded to MCAP (CONTROLLER=$(CONTROLLER),"
-	@echo "             TRAJECTORY, DURATION, PRESET, MODE=$(MODE)|realtime, COMPOSE=1, RUNS=$(RUNS))"
+	@echo "             TRAJECTORY, DURATION, PRESET, MODE=$(MODE)|realtime, COMPOSE=1, RUNS=$(RUNS),"
+	@echo "             PLANT=sim|can: the simulated cylinder, or the bench emulator over CAN)"
 	@echo "make lint    ruff check, ruff format --check, mypy (strict) on elhs_core and the ROS packages"
 	@echo "make test    lint, then pytest tests/"
 	@echo "make bench   benchmarks -> results/bench.json, docs/benchmarks-results.md"
