@@ -13,7 +13,7 @@ setup(
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob("config/*.yaml") + glob("config/*.dbc")),
     ],
-    install_requires=["setuptools", "python-can", "cantools", "python-can-remote", "numpy"],
+    install_requires=["setuptools"],
     zip_safe=True,
     maintainer="elhs bench maintainers",
     maintainer_email="maintainers@elhs-bench.org",

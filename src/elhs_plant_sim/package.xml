@@ -7,12 +7,9 @@
   <maintainer email="maintainers@elhs-bench.org">elhs bench maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>rclpy</exec_depend>
   <exec_depend>elhs_msgs</exec_depend>
   <exec_depend>elhs_core</exec_depend>
   <exec_depend>elhs_ros</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
 

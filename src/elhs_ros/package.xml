@@ -10,11 +10,9 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>elhs_msgs</exec_depend>
   <exec_depend>elhs_core</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
-  <exec_depend>std_srvs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

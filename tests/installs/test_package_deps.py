@@ -34,6 +34,10 @@ THIRD_PARTY = {
     "rosbags": ("python3-rosbags-pip", "rosbags"),
     "numba": ("python3-numba", "numba"),
     "can": ("python3-can", "python-can"),
+    "cantools": ("python3-cantools", "cantools"),
+    "can_remote": ("python3-can-remote-pip", "python-can-remote"),
+    "dask": ("python3-dask", "dask"),
+    "distributed": ("python3-distributed", "distributed"),
 }
 # Imported under their package name (ROS packages, the workspace's own).
 ROS_PACKAGES = {
@@ -70,12 +74,7 @@ LOOP_PACKAGES = ("elhs_core", "elhs_ros", "elhs_plant_sim", "elhs_controller")
 # Mismatches in package.xml files that are being rewritten elsewhere. The tests
 # expect exactly these and report them as xfail; fix the package.xml, then drop
 # the entry (a test fails once the mismatch is gone, so the entry cannot linger).
-PENDING: dict[tuple[str, str], set[str]] = {
-    ("elhs_ros", "missing"): {"builtin_interfaces"},
-    ("elhs_ros", "unused"): {"std_msgs", "std_srvs", "rosgraph_msgs"},
-    ("elhs_plant_sim", "unused"): {"rclpy", "std_msgs", "diagnostic_msgs"},
-    ("elhs_controller", "unused"): {"rclpy", "std_msgs", "diagnostic_msgs"},
-}
+PENDING: dict[tuple[str, str], set[str]] = {}
 
 PYTHON_PACKAGES = [p.name for p in package_dirs() if build_type(p) == "ament_python"]
 
