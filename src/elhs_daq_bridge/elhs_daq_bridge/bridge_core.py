@@ -155,6 +155,7 @@ class BridgeCore:
         self._ever_armed = True
         self.valve = ValveSide(self.rated_voltage_v, self.valve.command_timeout_s, self.seq_window)
         self._last_command_t = now
+        self._sent_v, self._sent_t = SAFE_COMMAND_V, now  # the slew limit starts from safe
         if self._last_sample is not None:
             self.valve.published(self._last_sample.seq)
         self._event("armed")
