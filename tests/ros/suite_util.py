@@ -119,6 +119,7 @@ def decode_bag(run_dir: Path) -> dict[str, list[Any]]:
             "ObserverEstimate",
             "ControllerStatus",
             "PlantGroundTruth",
+            "BridgeStatus",
         )
     }
     out: dict[str, list[Any]] = {}

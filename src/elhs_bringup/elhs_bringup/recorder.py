@@ -45,6 +45,7 @@ STATIC_TOPICS = (
     (topics.STATUS, "elhs_msgs/msg/ControllerStatus", True),
     (topics.CLOCK, "rosgraph_msgs/msg/Clock", False),
     (topics.DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", False),
+    (topics.BRIDGE_STATUS, "elhs_msgs/msg/BridgeStatus", False),
 )
 
 

@@ -285,6 +285,7 @@ class Suite:
             overrides["state_source"] = "daq_bridge"
             overrides["bridge.interface"] = "remote"
             overrides["bridge.channel"] = f"ws://127.0.0.1:{self.can_port}/"
+            overrides["bridge.autostart"] = False
             overrides["bridge.stop_after_samples"] = round(
                 self.params.loop.duration_s * self.params.loop.rate_hz
             )
@@ -397,10 +398,25 @@ class Suite:
         assert self.monitor is not None
         self._cpu0 = self.cpu_seconds()
         self.t_started = time.monotonic()
-        if self.plant == "can":  # as an operator would: arm the bridge
-            self.monitor.trigger("daq_bridge/arm")
+        if self.plant == "can":  # publish samples, then arm as an operator would
+            self.monitor.trigger("daq_bridge/start")
+            self._arm()
         else:
             self.monitor.trigger("plant_sim/start")
+
+    def _arm(self, timeout_s: float = 5.0) -> None:
+        """Arm the bridge; a refusal for stale sensor frames is retried (the bench may
+        still be starting), any other refusal ends the run."""
+        assert self.monitor is not None
+        end = time.monotonic() + timeout_s
+        while True:
+            try:
+                self.monitor.trigger("daq_bridge/arm")
+                return
+            except RuntimeError as exc:
+                if "not fresh" not in str(exc) or time.monotonic() > end:
+                    raise
+                self.monitor.spin(0.1)
 
     def cpu_seconds(self) -> dict[str, float]:
         """User + system CPU time of each child so far (Linux /proc)."""

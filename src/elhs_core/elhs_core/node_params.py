@@ -225,6 +225,11 @@ class BridgeParams:
         0.5, "after a bus fault, try to reopen the interface this often", "s", ge=0.01, le=60.0
     )
     status_rate_hz: float = param(20.0, "rate of bridge_status", "Hz", ge=10.0, le=1000.0)
+    autostart: bool = param(
+        True,
+        "publish `state` once every endpoint is matched (false: wait for ~/start, as "
+        "the orchestrator does so that the recorder gets every sample)",
+    )
     stop_after_samples: int = param(
         0,
         "disarm and stop publishing after this many samples (0: until stopped; "

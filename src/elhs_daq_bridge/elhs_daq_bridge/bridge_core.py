@@ -129,7 +129,10 @@ class BridgeCore:
         self._held: tuple[float, int] | None = None  # the last command while not armed
         self._ever_armed = False
         self.accepting = True
+        self._unpublished: dict[str, dict[str, float]] = {}
+        self._last_received: Sample | None = None  # before accepting: for the arm check
         self.done = False  # bridge.stop_after_samples reached: disarmed, nothing published
+        self._done_t = math.inf
         self.bus_state = "active"
 
     # -- transitions -----------------------------------------------------------------
@@ -174,7 +177,7 @@ class BridgeCore:
             return "emergency stop latched (publish false on estop first)"
         if self.bus_state in ("bus_off", "disconnected"):
             return f"CAN bus {self.bus_state}"
-        s = self._last_sample
+        s = self._last_sample or self._last_received
         fresh_limit = (
             self.params.lockstep_timeout_s if self.lockstep else self.params.sensor_timeout_s
         )
@@ -222,14 +225,21 @@ class BridgeCore:
         if name not in (SENSORS_A, SENSORS_B):
             return []  # DAQ_STATUS and our own frames: nothing to assemble
         self._last_sensor_t[name] = now
-        if not self.accepting or self.done:
+        if self.done:
             return []
         daq_seq = int(signals["SampleSeq"])
+        if not self.accepting:  # assembled for the arm check, not published
+            self._unpublished[name] = signals
+            if len(self._unpublished) == 2:
+                a, b = self._unpublished[SENSORS_A], self._unpublished[SENSORS_B]
+                if a["SampleSeq"] == b["SampleSeq"]:
+                    self._last_received = self._sample(-1, _Pending(daq_seq, a, b))
+            return []
         out: list[Sample] = []
         p = self._pending
         if p is not None and p.daq_seq != daq_seq:
             if self._is_newer(daq_seq, p.daq_seq):
-                out.append(self._publish(p))  # the other frame of it never came
+                out.append(self._publish(p, now))  # the other frame of it never came
                 p = None
             else:
                 return []  # a frame of an older sample: too late
@@ -242,15 +252,36 @@ class BridgeCore:
         else:
             p.b = signals
         if p.a is not None and p.b is not None:
-            out.append(self._publish(p))
+            out.append(self._publish(p, now))
         return out
 
     @staticmethod
     def _is_newer(a: int, b: int) -> bool:
         return 0 < (a - b) % _SEQ_MOD < _SEQ_MOD // 2
 
-    def _publish(self, p: _Pending) -> Sample:
+    def _publish(self, p: _Pending, now: float) -> Sample:
         self._pending = None
+        seq = self.counters["samples"]
+        self.counters["samples"] += 1
+        if p.a is None or p.b is None:
+            self.counters["incomplete_samples"] += 1
+        sample = self._sample(seq, p)
+        self._seq_of_daq[p.daq_seq] = seq
+        while len(self._seq_of_daq) > 1000:
+            self._seq_of_daq.popitem(last=False)
+        self._last_sample = sample
+        self.valve.published(seq)
+        n = int(self.params.stop_after_samples)
+        if n and seq >= n - 1:  # the run's last sample: nothing after it is published
+            self.done = True
+            self._done_t = now
+        for v in (sample.p1_pa, sample.p2_pa, sample.supply_pa):
+            if math.isfinite(v) and v > self.params.over_pressure_pa and self.state == ARMED:
+                limit = self.params.over_pressure_pa / 1e6
+                self.fault(f"over-pressure: {v / 1e6:.2f} MPa > {limit:g} MPa")
+        return sample
+
+    def _sample(self, seq: int, p: _Pending) -> Sample:
         cal = self.calibration
         flags = 0
         x = p1 = p2 = ps = math.nan
@@ -264,8 +295,6 @@ class BridgeCore:
             ps = cal.supply.to_si(p.b["SupplyVoltage"])
             if p.b.get("AdcFault"):
                 flags |= FLAG_SENSOR_FAULT
-        if p.a is None or p.b is None:
-            self.counters["incomplete_samples"] += 1
         for value, bit in (
             (x, FLAG_POSITION_INVALID),
             (p1, FLAG_P1_INVALID),
@@ -274,20 +303,7 @@ class BridgeCore:
         ):
             if not math.isfinite(value):
                 flags |= bit
-        seq = self.counters["samples"]
-        self.counters["samples"] += 1
-        self._seq_of_daq[p.daq_seq] = seq
-        while len(self._seq_of_daq) > 1000:
-            self._seq_of_daq.popitem(last=False)
-        sample = Sample(seq, p.daq_seq, x, p1, p2, ps, flags | self._applied_flags, self._applied_v)
-        self._last_sample = sample
-        self.valve.published(seq)
-        for v in (p1, p2, ps):
-            if math.isfinite(v) and v > self.params.over_pressure_pa and self.state == ARMED:
-                self.fault(
-                    f"over-pressure: {v / 1e6:.2f} MPa > {self.params.over_pressure_pa / 1e6:g} MPa"
-                )
-        return sample
+        return Sample(seq, p.daq_seq, x, p1, p2, ps, flags | self._applied_flags, self._applied_v)
 
     def sample_frames(self, sample: Sample, now: float) -> list[Frame]:
         """What goes out when a sample is published. Armed: nothing until the command
@@ -324,13 +340,13 @@ class BridgeCore:
         if not safe:
             v = self._limit(v, now)
         frames = self._valve_frame(v, enable=not safe, flags=flags, now=now)
-        n = int(self.params.stop_after_samples)
-        s = self._last_sample
-        if n and s is not None and s.seq >= n - 1 and frames:
-            self.done = True
-            self.state = DISARMED
-            self._event(f"disarmed: run complete ({n} samples)")
+        if self.done and frames and self.state == ARMED:
+            self._finish()
         return frames
+
+    def _finish(self) -> None:
+        self.state = DISARMED
+        self._event(f"disarmed: run complete ({self.params.stop_after_samples} samples)")
 
     def _limit(self, v: float, now: float) -> float:
         b = self.params
@@ -383,6 +399,9 @@ class BridgeCore:
         if self.state != ARMED:
             return []
         b = self.params
+        if self.done and now - self._done_t > b.command_timeout_s:
+            self._finish()  # the last sample's command never came: end safely anyway
+            return self._safe_frames(now)
         cmd_limit = b.lockstep_timeout_s if self.lockstep else b.command_timeout_s
         if now - self._last_command_t > cmd_limit:
             silent_ms = (now - self._last_command_t) * 1e3

@@ -47,9 +47,6 @@ from elhs_ros.node import ERROR, OK, WARN, ElhsNode, spin_nodes
 
 __all__ = ["BridgeNode", "main"]
 
-BRIDGE_STATUS = "bridge_status"
-ESTOP = "estop"
-
 
 class BridgeNode(ElhsNode):
     def __init__(self) -> None:
@@ -71,13 +68,14 @@ class BridgeNode(ElhsNode):
         self.lock = threading.Lock()
         self.state_pub = self.stream_publisher(CylinderState, topics.STATE)
         self.status_pub = self.create_publisher(
-            BridgeStatus, BRIDGE_STATUS, topics.diagnostics_qos()
+            BridgeStatus, topics.BRIDGE_STATUS, topics.diagnostics_qos()
         )
         self.control_subscription(
             ValveCommand, topics.COMMAND, self._on_command, source=self.common.command_source
         )
         self._cmd_guard = self.source_guards[-1]
-        self.create_subscription(Bool, ESTOP, self._on_estop, topics.diagnostics_qos())
+        self.create_subscription(Bool, topics.ESTOP, self._on_estop, topics.diagnostics_qos())
+        self.create_service(Trigger, "~/start", self._on_start)
         self.create_service(Trigger, "~/arm", self._on_arm)
         self.create_service(Trigger, "~/disarm", self._on_disarm)
         self._state = CylinderState()
@@ -205,6 +203,13 @@ class BridgeNode(ElhsNode):
         self._log_events()
         self.publish_status()
 
+    def _on_start(self, request: Any, response: Any) -> Any:
+        with self.lock:
+            self.core.accepting = True
+        response.success = True
+        response.message = "publishing samples"
+        return response
+
     def _on_arm(self, request: Any, response: Any) -> Any:
         with self.lock:
             ok, why, frames = self.core.arm(time.monotonic())
@@ -229,7 +234,7 @@ class BridgeNode(ElhsNode):
         return min(super().next_wake(now), 0.001)
 
     def poll(self, now: float) -> None:
-        if not self.core.accepting and self.ready():
+        if not self.core.accepting and self.bp.autostart and self.ready():
             with self.lock:
                 self.core.accepting = True
         with self.lock:

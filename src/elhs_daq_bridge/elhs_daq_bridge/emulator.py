@@ -16,7 +16,8 @@ over python-can-remote on **127.0.0.1** only (the bridge connects with
 PC with ``vcan0``: ``--interface socketcan --channel vcan0``.
 
 Modes: ``realtime``: one sample per period on the wall clock, the output held between
-setpoints (zero-order hold). ``lockstep``: sample k+1 is taken only when the setpoint
+setpoints (zero-order hold); the plant rests where it is (sampled, not integrated)
+until the first enabled setpoint, as a bench at rest before its run. ``lockstep``: sample k+1 is taken only when the setpoint
 answering sample k has arrived (while it waits, sample k's frames are repeated every
 10 ms, as a DAQ that keeps sampling a frozen plant would), so a lockstep run over CAN
 is deterministic.
@@ -127,6 +128,8 @@ class Emulator:
         }
         self._t0 = time.monotonic()
         self._measured: Any = None
+        self._running = False
+        self.daq_seq = 0
 
     # -- bus in -----------------------------------------------------------------------
     def on_message(self, msg: can.Message) -> None:
@@ -180,10 +183,12 @@ class Emulator:
     def send_sample(self) -> None:
         """Send the current sample's frames; one measurement per sample (the lockstep
         hold repeats it, so the sensor noise draws stay those of plant_sim)."""
-        if self._measured is None or self._measured.seq != self.plant.seq:
+        if self._measured is None or self._measured.seq != self.plant.seq or not self.lockstep:
             self._measured = self.plant.measure()
         y = self._measured
-        seq = y.seq % 65536
+        # lockstep: the plant's sample; real time: the DAQ's own count (it samples on
+        # while the plant rests)
+        seq = (y.seq if self.lockstep else self.daq_seq) % 65536
         cal = self.cal
         f = self.faults
         silent = f.silent_sensor if time.monotonic() - self._t0 >= f.fault_after_s else ""
@@ -259,9 +264,13 @@ class Emulator:
             elif delay < -0.1:  # far behind (machine stalled): resynchronise
                 t_next = time.monotonic()
             now = time.monotonic()
-            if self.k < self.steps:
-                self._step(self._output(now), now)
-            self.send_sample()  # after the last step: the frozen plant, sampled on
+            u = self._output(now)
+            if self.enabled or self.tripped:
+                self._running = True  # the bench rests until the first enabled setpoint
+            if self.k < self.steps and self._running:
+                self._step(u, now)
+            self.daq_seq += 1
+            self.send_sample()  # before the first and after the last step: sampled at rest
             if now >= next_status:
                 self.send_status()
                 next_status = now + 0.1
@@ -325,7 +334,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
     parser.add_argument("--params", help="parameter file (core sections and bridge.*)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    parser.add_argument("--steps", type=int, default=0, help="0: loop.duration_s * rate")
+    parser.add_argument(
+        "--steps", type=int, default=0, help="hold the plant after N samples (0: never)"
+    )
     parser.add_argument("--truth", help="write what the valve got per sample (NPZ)")
     parser.add_argument("--ready-file", help="touched once the bus is open")
     for name in ("drop", "duplicate", "corrupt", "delay-rate"):
@@ -341,7 +352,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ParameterError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    steps = args.steps or round(params.loop.duration_s * params.loop.rate_hz)
+    steps = args.steps if args.steps > 0 else sys.maxsize
     faults = Faults(
         args.drop,
         args.duplicate,

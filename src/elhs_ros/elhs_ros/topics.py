@@ -25,6 +25,7 @@ from rclpy.qos import (
 )
 
 __all__ = [
+    "BRIDGE_STATUS",
     "CLOCK",
     "COMMAND",
     "CONTROL_READER_DEPTH",
@@ -32,6 +33,7 @@ __all__ = [
     "DEFAULT_NAMESPACE",
     "DIAGNOSTICS",
     "ESTIMATE",
+    "ESTOP",
     "PUBLISHER_DEPTH",
     "STATE",
     "STATUS",
@@ -52,6 +54,8 @@ ESTIMATE = "estimate"  # elhs_msgs/ObserverEstimate, EDO -> controller
 STATUS = "status"  # elhs_msgs/ControllerStatus, controller -> recorder
 CLOCK = "/clock"  # rosgraph_msgs/Clock, plant (lockstep) -> everyone
 DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/DiagnosticArray, every node
+BRIDGE_STATUS = "bridge_status"  # elhs_msgs/BridgeStatus, daq_bridge -> recorder, operator
+ESTOP = "estop"  # std_msgs/Bool, operator -> daq_bridge (true latches an emergency stop)
 
 CONTROL_TOPICS = (STATE, TRUTH, COMMAND, ESTIMATE, STATUS)
 

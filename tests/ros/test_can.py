@@ -1,0 +1,87 @@
+"""The whole loop closed over CAN (``--plant can``): controller nodes <-> daq_bridge <->
+CAN frames (python-can-remote on 127.0.0.1) <-> the bench emulator (the core's plant).
+
+A lockstep run over CAN must track as the offline core does within the ADC's
+quantisation (the emulator's sensors go through the DBC's 16-bit signals, the same
+grid as plant_sim's ADC); a short real-time run must record a complete bag with the
+bridge's status.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from suite_util import decode_bag, run_suite
+
+from elhs_core.paramfile import load_params_file
+from elhs_core.params import from_mapping
+from elhs_core.runner import run_closed_loop
+
+LSB_M = 0.5 / 65536  # one count of the 16-bit position ADC over 500 mm
+
+
+def test_lockstep_over_can_tracks_as_the_core_does(
+    ros_child_env: dict[str, str], tmp_path: Path
+) -> None:
+    code, run_dir, summary, text = run_suite(
+        ros_child_env,
+        tmp_path,
+        ["--plant", "can", "--controller", "pid", "--duration", "1", "--quiet"],
+    )
+    assert code == 0, text
+    assert summary["samples"] == 1000 and summary["missing_messages"] == 0
+    msgs = decode_bag(run_dir)
+    states = {m.seq: m for m in msgs["/elhs/state"]}
+    commands = {m.state_seq: m.voltage_v for m in msgs["/elhs/command"]}
+    assert sorted(states) == list(range(1000)) == sorted(commands)
+    assert "/elhs/truth" not in msgs  # a bench has no ground truth
+    status = msgs["/elhs/bridge_status"]
+    assert status and status[-1].frames_received > 2000
+    assert status[-1].rejected_bad_crc == 0 and status[-1].rejected_counter_jump == 0
+
+    params = from_mapping(load_params_file(run_dir / "params.yaml"))
+    offline = run_closed_loop(params)
+    x_can = np.array([states[k].position_m for k in range(1000)])
+    u_can = np.array([commands[k] for k in range(1000)])
+    x_core = offline.series["position_m"][:1000]
+    u_core = offline.series["command_v"][:1000]
+    assert np.max(np.abs(x_can - x_core)) <= LSB_M, "position beyond one ADC count"
+    # the valve got what the controller computed (no limit was active on this run)
+    applied = np.array([states[k].valve_command_v for k in range(1, 1000)])
+    assert np.array_equal(applied, u_can[:-1])
+    rms_can = float(np.sqrt(np.mean((u_can - u_core) ** 2)))
+    assert rms_can <= 1e-3, f"commands differ from the core's by {rms_can:.3g} V RMS"
+
+
+def test_realtime_run_over_can_records_a_complete_bag(
+    ros_child_env: dict[str, str], tmp_path: Path
+) -> None:
+    code, run_dir, summary, text = run_suite(
+        ros_child_env,
+        tmp_path,
+        [
+            "--plant",
+            "can",
+            "--mode",
+            "realtime",
+            "--compose",
+            "--controller",
+            "pid",
+            "--duration",
+            "2",
+            "--quiet",
+        ],
+    )
+    # 4: safety events (a late command on this shared 2-core machine) are reported,
+    # never hidden; anything else is a failure
+    assert code in (0, 4), text
+    assert summary["missing_messages"] == 0, text
+    msgs = decode_bag(run_dir)
+    assert len(msgs["/elhs/state"]) == 2000
+    assert len(msgs["/elhs/command"]) >= 2000
+    status = msgs["/elhs/bridge_status"]
+    assert len(status) >= 20  # 20 Hz for 2 s
+    assert any(s.state == 1 for s in status)  # armed through the service
+    assert status[-1].faults == [] or code == 4
+    assert (run_dir / "stats" / "emulator_truth.npz").exists()
