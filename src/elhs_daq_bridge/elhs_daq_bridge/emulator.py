@@ -15,12 +15,12 @@ over python-can-remote on **127.0.0.1** only (the bridge connects with
 ``bridge.interface: remote``, ``bridge.channel: ws://127.0.0.1:PORT/``). On a bench
 PC with ``vcan0``: ``--interface socketcan --channel vcan0``.
 
-Modes: ``realtime``: one sample per period on the wall clock, the output held between
-setpoints (zero-order hold); the plant rests where it is (sampled, not integrated)
-until the first enabled setpoint, as a bench at rest before its run. ``lockstep``: sample k+1 is taken only when the setpoint
-answering sample k has arrived (while it waits, sample k's frames are repeated every
-10 ms, as a DAQ that keeps sampling a frozen plant would), so a lockstep run over CAN
-is deterministic.
+Modes: ``realtime``: one sample per period on the wall clock, the output held
+between setpoints (zero-order hold); the plant rests where it is (sampled, not
+integrated) until the first enabled setpoint, as a bench at rest before its run.
+``lockstep``: sample k+1 is taken only when the setpoint answering sample k has
+arrived (while it waits, sample k's frames are repeated every 10 ms, as a DAQ that
+keeps sampling a frozen plant would), so a lockstep run over CAN is deterministic.
 
 Fault injection (``--drop``, ``--duplicate``, ``--corrupt``, ``--delay-ms`` with a
 rate each, ``--silent-sensor A|B`` from ``--fault-after`` s, ``--bus-off-after`` s for
