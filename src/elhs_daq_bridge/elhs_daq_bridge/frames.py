@@ -229,3 +229,25 @@ class Calibration:
             )
 
         return cls(ch("position"), ch("p1"), ch("p2"), ch("supply"))
+
+
+def frame_bits(data_bytes: int, worst_case_stuffing: bool = True) -> int:
+    """Bits on the wire of one classic CAN frame with an 11-bit id (interframe space
+    included): 47 + 8 n, plus the stuff bits, at most one per 4 bits of the 34 + 8 n
+    stuffed bits (SOF to CRC) in the worst case."""
+    bits = 47 + 8 * data_bytes
+    if worst_case_stuffing:
+        bits += (34 + 8 * data_bytes - 1) // 4
+    return bits
+
+
+def bus_load(codec: Codec, bitrate: int, rate_hz: float = 1000.0) -> dict[str, float]:
+    """Fraction of the bus the DBC's cyclic frames take at ``rate_hz`` samples per
+    second: two sensor frames and one setpoint per sample, the status at 10 Hz and
+    the configuration at 1 Hz; best case (no stuff bit) and worst case."""
+    per_s = {SENSORS_A: rate_hz, SENSORS_B: rate_hz, SETPOINT: rate_hz, STATUS: 10.0, CONFIG: 1.0}
+    out = {}
+    for name, worst in (("best", False), ("worst", True)):
+        bits = sum(n * frame_bits(codec.messages[m].length, worst) for m, n in per_s.items())
+        out[name] = bits / bitrate
+    return out
