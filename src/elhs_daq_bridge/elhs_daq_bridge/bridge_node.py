@@ -38,11 +38,12 @@ from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
 from elhs_core.node_params import BridgeParams
+from elhs_core.plant import Measurement
 from elhs_daq_bridge.bridge_core import ARMED, BridgeCore, Frame, Sample
 from elhs_daq_bridge.frames import Calibration, Codec
 from elhs_msgs.msg import BridgeStatus, CylinderState, ValveCommand
 from elhs_ros import topics
-from elhs_ros.convert import set_stamp
+from elhs_ros.convert import fill_state
 from elhs_ros.node import ERROR, OK, WARN, ElhsNode, spin_nodes
 
 __all__ = ["BridgeNode", "main"]
@@ -55,6 +56,7 @@ class BridgeNode(ElhsNode):
         b: BridgeParams = self.cfg.section(BridgeParams)
         self.bp = b
         self.period_ns = round(1e9 / p.loop.rate_hz)
+        self.period_s = p.loop.period_s
         self.codec = Codec(Path(b.dbc_file) if b.dbc_file else None)
         self.core = BridgeCore(
             self.codec,
@@ -165,14 +167,10 @@ class BridgeNode(ElhsNode):
 
     def _publish(self, s: Sample, t_frame: float) -> None:
         m = self._state
-        set_stamp(m.header.stamp, s.seq * self.period_ns)
-        m.seq = s.seq
-        m.position_m = s.position_m
-        m.p1_pa = s.p1_pa
-        m.p2_pa = s.p2_pa
-        m.supply_pressure_pa = s.supply_pa
-        m.valve_command_v = s.valve_command_v
-        m.flags = s.flags
+        y = Measurement(
+            s.seq, s.seq * self.period_s, s.position_m, s.p1_pa, s.p2_pa, s.supply_pa, s.flags
+        )
+        fill_state(m, y, s.seq * self.period_ns, 0, s.valve_command_v)
         self.send(self.state_pub, m)
         t = time.monotonic()
         self.frame_to_state_us.append((t - t_frame) * 1e6)
