@@ -147,3 +147,36 @@ def test_lab_installs_and_runs_the_offline_sim_cli(core_only: CoreOnly, tmp_path
     assert controllers.returncode == 0, controllers.stderr
     rclpy_import = venv.run("-c", "import rclpy", cwd=tmp_path)
     assert rclpy_import.returncode != 0, "rclpy is importable in the plain venv"
+
+
+def test_lab_analyzes_a_bag_without_ros(core_only: CoreOnly, tmp_path: Path) -> None:
+    """``elhs-analyze`` (the console script) and ``verify`` in the plain venv, on a bag in
+    the recorder's layout (written here from an offline run: no ROS process)."""
+    from synth_bag import write_bag
+
+    venv = core_only.venv
+    if venv.run("-c", "import elhs_lab.analyze", cwd=tmp_path).returncode != 0:
+        venv.pip_install(
+            core_only.sources["elhs_core"], core_only.sources["elhs_lab"], cwd=tmp_path
+        )
+    bag = write_bag(tmp_path / "bag")
+    exe = str(venv.root / "bin" / "elhs-analyze")
+    proc = subprocess.run(
+        [exe, str(bag), "--out", str(tmp_path / "out")],
+        env=venv.env, cwd=tmp_path, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    report = Path(proc.stdout.strip().splitlines()[-1])
+    assert report == tmp_path / "out" / "report.html" and "data:image/png" in report.read_text()
+    runs = json.loads((tmp_path / "out" / "runs.json").read_text())
+    assert runs[0]["samples"] == 500 and runs[0]["metrics"]["rmse_mm"] > 0
+    verify = subprocess.run(
+        [exe, "verify", str(bag)], env=venv.env, cwd=tmp_path, capture_output=True, text=True,
+        timeout=300,
+    )  # fmt: skip
+    assert verify.returncode == 0 and "bit-identical" in verify.stdout, verify.stdout
+    bad = subprocess.run(
+        [exe, str(tmp_path)], env=venv.env, cwd=tmp_path, capture_output=True, text=True,
+        timeout=300,
+    )  # fmt: skip
+    assert bad.returncode == 2 and str(tmp_path) in bad.stderr, bad.stderr

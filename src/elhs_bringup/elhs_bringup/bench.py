@@ -37,6 +37,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from elhs_bringup.bench_analysis import bench_analysis
 from elhs_bringup.run import make_parser, run, workspace_root
 from elhs_core.metrics import percentile
 from elhs_lab import benchreport
@@ -153,6 +154,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     result["rmse_realtime_mm"] = (rt10.get("metrics") or {}).get("rmse_mm")
     result["rmse_lockstep_mm"] = (ls10.get("metrics") or {}).get("rmse_mm")
     result["lockstep_wall_time_s_10s_run"] = ls10.get("wall_time_s")
+    print("bench: analysis of a 60 s lockstep run; replay of the real-time bag at 1x", flush=True)
+    result.update(bench_analysis(runs, result.get("bag")))
     print("bench: rclpy ping-pong floor", flush=True)
     result.update(bench_pingpong(10.0, args.rt_priority))
     p99 = result.get("state_to_command_latency_us_p99")
@@ -207,6 +210,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         "rclpy_pingpong_rtt_us_p50",
         "rclpy_pingpong_rtt_us_p99",
         "state_to_command_latency_p99_over_pingpong_rtt_p99",
+        "analyze_60s_run_s",
+        "play_state_rate_hz",
+        "play_state_period_jitter_us_std",
     ):
         print(f"  {key:<52} {result.get(key)}")
     print(f"  cpu_percent_per_process {result.get('cpu_percent_per_process')}")
