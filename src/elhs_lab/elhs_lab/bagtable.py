@@ -538,11 +538,15 @@ def read_bag(bag: Path) -> BagContents:
     contents = BagContents(bag, files, topics, metadata, complete, total, read, warnings)
     if not complete:
         n = sum(t.count for t in topics.values())
+        logs = [t.log_ns for t in topics.values() if t.count]
+        span = (
+            (max(int(x.max()) for x in logs) - min(int(x.min()) for x in logs)) / 1e9 if logs else 0
+        )
         warnings.insert(
             0,
             f"the bag was not closed (writer killed?): read up to its last complete chunk, "
-            f"{read / 1e6:.2f} of {total / 1e6:.2f} MB ({contents.recovered:.1%}), "
-            f"{n} messages",
+            f"{read / 1e6:.2f} of {total / 1e6:.2f} MB of the file ({contents.recovered:.1%}): "
+            f"{n} messages over {span:.2f} s",
         )
     if not topics or not any(t.count for t in topics.values()):
         raise BagError(bag, "empty bag (no messages)")
