@@ -14,7 +14,12 @@ file (other keys are kept). In one run:
    ``cpu_percent_per_process``.
 2. The same 10 s run in real time and in lockstep: ``rmse_realtime_mm``,
    ``rmse_lockstep_mm``.
-3. The floor, :mod:`elhs_bringup.pingpong`, 10 s at 1 kHz with the same message sizes,
+3. The loop closed over CAN (``--plant can``, composed, 10 s): ``can_loop_rate_hz``,
+   ``can_fresh_command_ratio``, ``can_state_to_command_latency_us_p50/_p99``,
+   ``bridge_frame_to_state_us_p50/_p99`` (last sensor frame of a sample received ->
+   ``state`` published), ``bridge_command_to_frame_us_p50/_p99`` (``command`` received
+   -> valve frame sent), ``can_exit_status``, ``can_cpu_percent_per_process``.
+4. The floor, :mod:`elhs_bringup.pingpong`, 10 s at 1 kHz with the same message sizes,
    QoS, executor and priority: ``rclpy_pingpong_rtt_us_p50/_p99`` and
    ``state_to_command_latency_p99_over_pingpong_rtt_p99``.
 
@@ -47,9 +52,17 @@ __all__ = ["bench_pingpong", "bench_suite", "main"]
 
 
 def _run(
-    out: Path, mode: str, duration: float, compose: bool, rt: int, controller: str
+    out: Path,
+    mode: str,
+    duration: float,
+    compose: bool,
+    rt: int,
+    controller: str,
+    plant: str = "sim",
 ) -> dict[str, Any]:
     argv = [
+        "--plant",
+        plant,
         "--controller",
         controller,
         "--duration",
@@ -83,10 +96,43 @@ def bench_suite(
         "fresh_command_ratio": t.get("fresh_command_ratio"),
         "recorder_missing_messages": s.get("missing_messages"),
         "cpu_percent_per_process": s.get("cpu_percent"),
+        "cpu_percent_total": sum((s.get("cpu_percent") or {}).values()) or None,
         "rmse_mm": (s.get("metrics") or {}).get("rmse_mm"),
         "bag": s.get("bag"),
         "exit_status": s.get("exit_status"),
     }
+
+
+def bench_can(out: Path, duration: float, rt: int, controller: str) -> dict[str, Any]:
+    """The real-time loop closed over CAN (bridge + emulator behind python-can-remote on
+    127.0.0.1, EDO and controller composed): the ``can_*`` and ``bridge_*`` keys."""
+    s = _run(out, "realtime", duration, True, rt, controller, plant="can")
+    result: dict[str, Any] = {
+        "can_exit_status": s.get("exit_status"),
+        "can_exit_reasons": s.get("exit_reasons"),
+        "can_cpu_percent_per_process": s.get("cpu_percent"),
+        "can_rmse_mm": (s.get("metrics") or {}).get("rmse_mm"),
+    }
+    stats_path = Path(str(s.get("bag", ""))) / "stats" / "daq_bridge.json"
+    if not stats_path.exists():
+        return result
+    st = json.loads(stats_path.read_text())
+    c = st.get("counters", {})
+    wall = float(st.get("wall_time_s") or 0.0)
+    if wall > 0:
+        result["can_loop_rate_hz"] = (int(st.get("samples", 0)) - 1) / wall
+    steps = int(c.get("steps", 0))
+    if steps:
+        result["can_fresh_command_ratio"] = int(c.get("fresh_command_steps", 0)) / steps
+    for key, values in (
+        ("can_state_to_command_latency_us", st.get("latencies_us") or []),
+        ("bridge_frame_to_state_us", st.get("frame_to_state_us") or []),
+        ("bridge_command_to_frame_us", st.get("command_to_frame_us") or []),
+    ):
+        if values:
+            result[f"{key}_p50"] = percentile(values, 50)
+            result[f"{key}_p99"] = percentile(values, 99)
+    return result
 
 
 def bench_pingpong(duration: float, rt: int) -> dict[str, Any]:
@@ -156,6 +202,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     result["lockstep_wall_time_s_10s_run"] = ls10.get("wall_time_s")
     print("bench: analysis of a 60 s lockstep run; replay of the real-time bag at 1x", flush=True)
     result.update(bench_analysis(runs, result.get("bag")))
+    print("bench: the real-time loop over CAN (bridge + emulator), 10 s", flush=True)
+    result.update(bench_can(runs, 10.0, args.rt_priority, controller))
     print("bench: rclpy ping-pong floor", flush=True)
     result.update(bench_pingpong(10.0, args.rt_priority))
     p99 = result.get("state_to_command_latency_us_p99")

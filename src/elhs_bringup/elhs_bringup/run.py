@@ -112,10 +112,10 @@ PLANTS = ("sim", "can")
 
 
 def free_port() -> int:
-    """A free TCP port on 127.0.0.1 (for the emulator's python-can-remote server)."""
+    """A free UDP port on 127.0.0.1 (for the CAN link of ``--plant can``)."""
     import socket
 
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         sock.bind(("127.0.0.1", 0))
         return int(sock.getsockname()[1])
 
@@ -212,7 +212,8 @@ class Suite:
         self.params = params
         self.plant = plant
         self.plant_node = "plant_sim" if plant == "sim" else "daq_bridge"
-        self.can_port = free_port() if plant == "can" else 0
+        # the bridge's and the emulator's UDP ports on 127.0.0.1 (elhs_daq_bridge.udp_bus)
+        self.can_ports = (free_port(), free_port()) if plant == "can" else (0, 0)
         self.run_dir = run_dir
         self.mode = mode
         self.compose = compose
@@ -250,8 +251,10 @@ class Suite:
             sys.executable,
             "-m",
             "elhs_daq_bridge.emulator",
-            "--serve",
-            str(self.can_port),
+            "--interface",
+            "udp",
+            "--channel",
+            f"{self.can_ports[1]}>{self.can_ports[0]}",
             "--mode",
             self.mode,
             "--params",
@@ -283,8 +286,8 @@ class Suite:
         }
         if self.plant == "can":
             overrides["state_source"] = "daq_bridge"
-            overrides["bridge.interface"] = "remote"
-            overrides["bridge.channel"] = f"ws://127.0.0.1:{self.can_port}/"
+            overrides["bridge.interface"] = "udp"
+            overrides["bridge.channel"] = f"{self.can_ports[0]}>{self.can_ports[1]}"
             overrides["bridge.autostart"] = False
             overrides["bridge.stop_after_samples"] = round(
                 self.params.loop.duration_s * self.params.loop.rate_hz

@@ -155,6 +155,7 @@ class RecorderParams:
 
 CAN_INTERFACES = (
     "virtual",
+    "udp",
     "remote",
     "socketcan",
     "pcan",
@@ -165,7 +166,8 @@ CAN_INTERFACES = (
     "gs_usb",
     "socketcand",
 )
-"""python-can interfaces the bridge may open (``remote``: python-can-remote, a websocket)."""
+"""python-can interfaces the bridge may open (``udp``: the suite's point-to-point bus over
+127.0.0.1, channel ``LOCAL_PORT>PEER_PORT``; ``remote``: python-can-remote, a websocket)."""
 
 
 @dataclass(frozen=True)
@@ -176,7 +178,9 @@ class BridgeParams:
 
     interface: str = param("virtual", "python-can interface", choices=CAN_INTERFACES)
     channel: str = param(
-        "elhs", "python-can channel (virtual: a name; remote: ws://127.0.0.1:PORT/; can0...)"
+        "elhs",
+        "python-can channel (virtual: a name; udp: LOCAL_PORT>PEER_PORT; remote: "
+        "ws://127.0.0.1:PORT/; socketcan: can0...)",
     )
     bitrate: int = param(1_000_000, "CAN bit rate (nominal)", "bit/s", ge=10_000, le=1_000_000)
     fd: bool = param(False, "CAN FD where the interface has it")

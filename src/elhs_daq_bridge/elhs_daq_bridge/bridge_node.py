@@ -41,6 +41,7 @@ from elhs_core.node_params import BridgeParams
 from elhs_core.plant import Measurement
 from elhs_daq_bridge.bridge_core import ARMED, BridgeCore, Frame, Sample
 from elhs_daq_bridge.frames import Calibration, Codec
+from elhs_daq_bridge.udp_bus import open_bus
 from elhs_msgs.msg import BridgeStatus, CylinderState, ValveCommand
 from elhs_ros import topics
 from elhs_ros.convert import fill_state
@@ -95,19 +96,21 @@ class BridgeNode(ElhsNode):
         self.command_to_frame_us: list[float] = []
         self.health = "disarmed"
         self.latencies_us: list[float] = []
+        self._first_sample_t: float | None = None
+        self._last_sample_t = 0.0
         self.core.accepting = False  # until every endpoint is matched (no state lost)
         self._open()
 
     # -- bus ----------------------------------------------------------------------------
     def _open(self) -> None:
         b = self.bp
-        kwargs: dict[str, Any] = {"interface": b.interface, "channel": b.channel}
-        if b.interface not in ("virtual", "remote"):
+        kwargs: dict[str, Any] = {}
+        if b.interface not in ("virtual", "remote", "udp"):
             kwargs["bitrate"] = b.bitrate
             if b.fd:
                 kwargs.update(fd=True, data_bitrate=b.data_bitrate)
         try:
-            self.bus = can.Bus(**kwargs)
+            self.bus = open_bus(b.interface, b.channel, **kwargs)
         except Exception as exc:  # any interface error: report, retry later
             self.bus = None
             with self.lock:
@@ -174,6 +177,9 @@ class BridgeNode(ElhsNode):
         self.send(self.state_pub, m)
         t = time.monotonic()
         self.frame_to_state_us.append((t - t_frame) * 1e6)
+        if self._first_sample_t is None:
+            self._first_sample_t = t
+        self._last_sample_t = t
         self._sent_at[s.seq] = t
         self._sent_at.pop(s.seq - 200, None)
 
@@ -324,6 +330,9 @@ class BridgeNode(ElhsNode):
         out["counters"].update(self.core.valve.counters)
         out["counters"]["faults_latched"] = len(self.core.faults)
         out["frame_to_state_us"] = self.frame_to_state_us
+        if self._first_sample_t is not None:
+            out["wall_time_s"] = self._last_sample_t - self._first_sample_t
+            out["samples"] = self.core.counters["samples"]
         if self.mode == "realtime":
             out["latencies_us"] = self.latencies_us
         out["command_to_frame_us"] = self.command_to_frame_us

@@ -9,7 +9,9 @@ every frame's CRC and alive counter, and it enforces its own output watchdog: no
 enabled setpoint for ``OutputWatchdogMs`` (set by ``DAQ_CONFIG``) and the output goes
 to 0 V, whatever the bridge does, also when the bridge process is killed.
 
-Transports: ``--interface virtual`` (python-can's, within one process: tests) or
+Transports: ``--interface virtual`` (python-can's, within one process: tests),
+``--interface udp --channel LOCAL_PORT>PEER_PORT`` (the suite's point-to-point bus over
+127.0.0.1, :mod:`elhs_daq_bridge.udp_bus`: what ``make run PLANT=can`` uses), or
 ``--serve PORT``: the emulator opens a virtual channel in its process and serves it
 over python-can-remote on **127.0.0.1** only (the bridge connects with
 ``bridge.interface: remote``, ``bridge.channel: ws://127.0.0.1:PORT/``). On a bench
@@ -61,6 +63,7 @@ from elhs_daq_bridge.frames import (
     Codec,
     FrameChecker,
 )
+from elhs_daq_bridge.udp_bus import open_bus
 
 __all__ = ["Emulator", "Faults", "main"]
 
@@ -374,7 +377,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         threading.Thread(target=server.serve_forever, daemon=True).start()
         bus = can.Bus(interface="virtual", channel=args.channel)
     else:
-        bus = can.Bus(interface=args.interface, channel=args.channel)
+        bus = open_bus(args.interface, args.channel)
     emu = Emulator(bus, params, bridge, args.mode == "lockstep", steps, faults)
     notifier = can.Notifier(bus, [emu.on_message])
     if args.ready_file:
