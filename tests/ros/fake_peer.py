@@ -31,8 +31,10 @@ import time
 from typing import Any
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-from rcl_interfaces.srv import GetParameters, SetParameters
+from rcl_interfaces.srv import DescribeParameters, GetParameters, SetParameters
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
@@ -48,10 +50,37 @@ QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 P_MID = 8.05e6
 
 
+NAMESPACE = "/elhs"
+_EXECUTOR: SingleThreadedExecutor | None = None
+
+
+def spin_once(timeout_s: float) -> None:
+    """One wake-up of every node of this process."""
+    assert _EXECUTOR is not None
+    _EXECUTOR.spin_once(timeout_sec=max(0.0, timeout_s))
+
+
 def spin_for(node: Node, seconds: float) -> None:
     end = time.monotonic() + seconds
     while time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=max(0.0, min(0.01, end - time.monotonic())))
+        spin_once(min(0.01, end - time.monotonic()))
+
+
+def spin_until(predicate: Any, timeout_s: float) -> bool:
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        spin_once(min(0.01, end - time.monotonic()))
+    return bool(predicate())
+
+
+def extra_node(name: str) -> Node:
+    """Another node of this process, in the suite's namespace (another source's name)."""
+    assert _EXECUTOR is not None
+    node = rclpy.create_node(name, namespace=NAMESPACE)
+    _EXECUTOR.add_node(node)
+    return node
 
 
 def wait_matched(node: Node, endpoints: list[Any], timeout_s: float = 30.0) -> None:
@@ -101,7 +130,7 @@ def nan_state(node: Node) -> dict[str, Any]:
     sent_at: dict[int, float] = {}
     for seq in range(351):
         while time.monotonic() < t_next:
-            rclpy.spin_once(node, timeout_sec=max(0.0, t_next - time.monotonic()))
+            spin_once(t_next - time.monotonic())
         pub.publish(state(seq, math.nan if seq == 300 else 0.0))
         sent_at[seq] = time.monotonic()
         t_next += 0.001
@@ -129,10 +158,12 @@ def nan_state(node: Node) -> dict[str, Any]:
 def plant_commands(node: Node) -> dict[str, Any]:
     pub = node.create_publisher(ValveCommand, "/elhs/command", QOS)
     states: dict[int, int] = {}
+    valve: dict[int, float] = {}
     applied: dict[int, float] = {}
 
     def on_state(m: CylinderState) -> None:
         states[m.seq] = m.flags
+        valve[m.seq] = m.valve_command_v
         u = {3: math.nan, 5: math.inf, 7: 50.0}.get(m.seq, 1.0)
         cmd = ValveCommand()
         cmd.voltage_v = u
@@ -148,9 +179,9 @@ def plant_commands(node: Node) -> dict[str, Any]:
     )
     end = time.monotonic() + 30.0
     while len(states) < 20 and time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.05)
+        spin_once(0.05)
     spin_for(node, 0.2)
-    return {"flags": states, "applied": applied}
+    return {"flags": states, "valve": valve, "applied": applied}
 
 
 def plant_timeout(node: Node) -> dict[str, Any]:
@@ -168,7 +199,7 @@ def plant_timeout(node: Node) -> dict[str, Any]:
     node.create_subscription(CylinderState, "/elhs/state", on_state, QOS)
     end = time.monotonic() + 30.0
     while (not states or states[-1][0] < 400) and time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.05)
+        spin_once(0.05)
     return {"states": states}
 
 
@@ -189,7 +220,7 @@ def _call(node: Node, client: Any, request: Any) -> Any:
     future = client.call_async(request)
     end = time.monotonic() + 10.0
     while not future.done() and time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.05)
+        spin_once(0.05)
     return future.result()
 
 
@@ -219,8 +250,10 @@ def set_params(node: Node) -> dict[str, Any]:
     out["kp_after"] = get("controller.pid.kp")
     out["name_after_bad"] = get("controller.name")
     # feed samples with an error of 2 mm so the laws' commands differ
+    # the peer plays the plant (this node, `plant_sim`) and the EDO (a node `edo`):
+    # the sources the controller trusts
     spub = node.create_publisher(CylinderState, "/elhs/state", QOS)
-    epub = node.create_publisher(ObserverEstimate, "/elhs/estimate", QOS)
+    epub = extra_node("edo").create_publisher(ObserverEstimate, "/elhs/estimate", QOS)
     cmds: list[ValveCommand] = []
     csub = node.create_subscription(ValveCommand, "/elhs/command", cmds.append, QOS)
     wait_matched(node, [spub, epub, csub])
@@ -244,23 +277,332 @@ def set_params(node: Node) -> dict[str, Any]:
     return out
 
 
+# -- issue 7 attacks (test_attacks.py) -------------------------------------------------
+
+
+def _diag_values(store: dict[str, Any]) -> Any:
+    """A /diagnostics callback keeping, per node, its last level, message and values and
+    the highest level it ever reported."""
+
+    def on_diag(msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            prev = store.get(st.name, {})
+            store[st.name] = {
+                "level": int.from_bytes(st.level, "little")
+                if isinstance(st.level, bytes)
+                else int(st.level),
+                "message": st.message,
+                "values": {kv.key: kv.value for kv in st.values},
+                "max_level": prev.get("max_level", 0),
+                "messages": prev.get("messages", []),
+            }
+            cur = store[st.name]
+            cur["max_level"] = max(cur["max_level"], cur["level"])
+            if cur["level"] >= 2 and len(cur["messages"]) < 5:
+                cur["messages"].append(st.message)
+
+    return on_diag
+
+
+def _command(seq: int, voltage_v: float) -> ValveCommand:
+    cmd = ValveCommand()
+    cmd.voltage_v = voltage_v
+    cmd.state_seq = seq
+    cmd.controller = "fake_peer"
+    return cmd
+
+
+def impostor(node: Node, start: int = 300, stop: int = 1500) -> dict[str, Any]:
+    """A second process publishing 5 V on `command` with matching seqs, from state
+    ``start`` to state ``stop``, against a real-time suite; then it leaves."""
+    diags: dict[str, Any] = {}
+    node.create_subscription(DiagnosticArray, "/diagnostics", _diag_values(diags), QOS)
+    truth: dict[int, float] = {}
+    node.create_subscription(
+        PlantGroundTruth,
+        "/elhs/truth",
+        lambda m: truth.__setitem__(m.seq, m.valve_command_applied_v),
+        QOS,
+    )
+    pub: list[Any] = [None]
+    sent: list[int] = []
+    states: list[tuple[int, int, float]] = []
+    left = [False]
+
+    def on_state(m: CylinderState) -> None:
+        states.append((m.seq, m.flags, m.valve_command_v))
+        if pub[0] is None and not left[0] and m.seq >= start - 100:
+            pub[0] = node.create_publisher(ValveCommand, "/elhs/command", QOS)
+        if pub[0] is not None and start <= m.seq < stop:
+            pub[0].publish(_command(m.seq, 5.0))
+            sent.append(m.seq)
+        elif pub[0] is not None and m.seq >= stop:
+            node.destroy_publisher(pub[0])
+            pub[0] = None
+            left[0] = True
+
+    node.create_subscription(CylinderState, "/elhs/state", on_state, QOS)
+    if not spin_until(lambda: bool(states), 90.0):
+        raise SystemExit("no state from the suite")
+    last = [time.monotonic(), len(states)]
+
+    def quiet() -> bool:  # the plant has stopped publishing for 1 s
+        if len(states) != last[1]:
+            last[:] = [time.monotonic(), len(states)]
+        return time.monotonic() - last[0] > 1.0
+
+    spin_until(quiet, 60.0)
+    plant = diags.get(f"{NAMESPACE}/plant_sim", {})
+    return {
+        "sent": sent,
+        "states": states,
+        "truth": truth,
+        "plant_max_level": plant.get("max_level"),
+        "plant_error_messages": plant.get("messages", []),
+        "plant_values": plant.get("values", {}),
+    }
+
+
+def future_command(node: Node) -> dict[str, Any]:
+    """Plays the named controller (this node is `/elhs/controller`) for a lockstep plant:
+    answers state k with 0.01 * k V, and before the answer to state 5 sends one command
+    for state_seq 5 + 1e6 (9 V)."""
+    pub = node.create_publisher(ValveCommand, "/elhs/command", QOS)
+    states: dict[int, tuple[int, float]] = {}
+    applied: dict[int, float] = {}
+    sent: dict[int, float] = {}
+
+    def on_state(m: CylinderState) -> None:
+        states[m.seq] = (m.flags, m.valve_command_v)
+        if m.seq == 5:
+            pub.publish(_command(m.seq + 1_000_000, 9.0))
+        sent[m.seq] = 0.01 * m.seq
+        pub.publish(_command(m.seq, sent[m.seq]))
+
+    node.create_subscription(CylinderState, "/elhs/state", on_state, QOS)
+    node.create_subscription(
+        PlantGroundTruth,
+        "/elhs/truth",
+        lambda m: applied.__setitem__(m.seq, m.valve_command_applied_v),
+        QOS,
+    )
+    spin_until(lambda: len(states) >= 30 and len(applied) >= 30, 60.0)
+    spin_for(node, 0.2)
+    return {"states": states, "applied": applied, "sent": sent}
+
+
+def _lockstep_plant(
+    node: Node, positions: dict[int, float], extra: dict[int, tuple[int, float]]
+) -> dict[str, Any]:
+    """Plays the named plant (this node is `/elhs/plant_sim`) for the real EDO and
+    controller in lockstep: sends state k (position ``positions[k]``) and waits for its
+    command and estimate before the next one. ``extra[k] = (seq, x)``: one more state
+    sent just before state k."""
+    pub = node.create_publisher(CylinderState, "/elhs/state", QOS)
+    cmds: dict[int, list[tuple[float, int]]] = {}
+    status: dict[int, int] = {}
+    ests: dict[int, tuple[int, float]] = {}
+    diags: dict[str, Any] = {}
+    node.create_subscription(
+        ValveCommand,
+        "/elhs/command",
+        lambda m: cmds.setdefault(m.state_seq, []).append((m.voltage_v, m.flags)),
+        QOS,
+    )
+    node.create_subscription(
+        ControllerStatus, "/elhs/status", lambda m: status.__setitem__(m.state_seq, m.flags), QOS
+    )
+    node.create_subscription(
+        ObserverEstimate,
+        "/elhs/estimate",
+        lambda m: ests.__setitem__(m.state_seq, (m.flags, m.diff_velocity_m_s)),
+        QOS,
+    )
+    node.create_subscription(DiagnosticArray, "/diagnostics", _diag_values(diags), QOS)
+    wait_matched(node, [pub, *list(node.subscriptions)[:3]])
+    for k in sorted(positions):
+        if k in extra:
+            seq, x = extra[k]
+            pub.publish(state(seq, x))
+        pub.publish(state(k, positions[k]))
+        if not spin_until(lambda k=k: k in cmds and k in ests, 10.0):
+            break
+    spin_for(node, 1.0)  # the diagnostics after the last sample (period 0.2 s)
+    return {
+        "commands": cmds,
+        "status": status,
+        "estimates": ests,
+        "edo": diags.get(f"{NAMESPACE}/edo", {}).get("values", {}),
+        "controller": diags.get(f"{NAMESPACE}/controller", {}).get("values", {}),
+    }
+
+
+def _sine(k: int) -> float:
+    return 0.01 * math.sin(2 * math.pi * 0.5 * k * 0.001)
+
+
+def future_state(node: Node) -> dict[str, Any]:
+    """One state with seq 30 + 1e6 among good ones (sent just before state 30)."""
+    return _lockstep_plant(node, {k: _sine(k) for k in range(80)}, {30: (1_000_030, _sine(30))})
+
+
+def implausible_state(node: Node) -> dict[str, Any]:
+    """A finite, unflagged position of 1e6 m at sample 40 and a step glitch inside the
+    range (0.03 m) at sample 70."""
+    positions = {k: _sine(k) for k in range(100)}
+    positions[40] = 1e6
+    positions[70] = 0.03
+    return _lockstep_plant(node, positions, {})
+
+
+GARBAGE = [
+    b"garbage",
+    b"\x00\x01\x00\x00\xff",
+    # a CDR header, a stamp, then a frame_id string length of 4 GB
+    b"\x00\x01\x00\x00" + b"\x01\x00\x00\x00" * 2 + b"\xf0\xff\xff\xff" + b"x" * 16,
+]
+
+
+def garbage_state(node: Node) -> dict[str, Any]:
+    """Raw undecodable bytes on `state` between good states, from the named plant."""
+    pub = node.create_publisher(CylinderState, "/elhs/state", QOS)
+    cmds: dict[int, tuple[float, int]] = {}
+    diags: dict[str, Any] = {}
+    node.create_subscription(
+        ValveCommand,
+        "/elhs/command",
+        lambda m: cmds.__setitem__(m.state_seq, (m.voltage_v, m.flags)),
+        QOS,
+    )
+    node.create_subscription(ObserverEstimate, "/elhs/estimate", lambda m: None, QOS)
+    node.create_subscription(DiagnosticArray, "/diagnostics", _diag_values(diags), QOS)
+    wait_matched(node, [pub, *list(node.subscriptions)[:2]])
+    for k in range(20):
+        if k == 10:
+            for data in GARBAGE:
+                pub.publish(data)
+        pub.publish(state(k, _sine(k)))
+        if not spin_until(lambda k=k: k in cmds, 10.0):
+            break
+    spin_for(node, 1.0)
+    return {
+        "garbage_sent": len(GARBAGE),
+        "commands": cmds,
+        "edo": diags.get(f"{NAMESPACE}/edo", {}).get("values", {}),
+        "controller": diags.get(f"{NAMESPACE}/controller", {}).get("values", {}),
+    }
+
+
+def describe(node: Node) -> dict[str, Any]:
+    """describe_parameters of the running plant and controller."""
+    wanted = {
+        "plant_sim": ["plant_sim.command_timeout_s", "model.mass_kg"],
+        "controller": ["controller.pid.kp", "model.mass_kg", "controller_node.max_switch_jump_v"],
+    }
+    out: dict[str, Any] = {}
+    for target, names in wanted.items():
+        client = node.create_client(DescribeParameters, f"{NAMESPACE}/{target}/describe_parameters")
+        if not client.wait_for_service(timeout_sec=30.0):
+            raise SystemExit(f"no describe_parameters on {target}")
+        res = _call(node, client, DescribeParameters.Request(names=names))
+        out[target] = {
+            d.name: {
+                "type": d.type,
+                "description": d.description,
+                "additional_constraints": d.additional_constraints,
+                "read_only": d.read_only,
+                "dynamic_typing": d.dynamic_typing,
+                "floating_point_range": [
+                    [r.from_value, r.to_value, r.step] for r in d.floating_point_range
+                ],
+                "integer_range": [[r.from_value, r.to_value] for r in d.integer_range],
+            }
+            for d in res.descriptors
+        }
+    return out
+
+
+def safe_command(node: Node) -> dict[str, Any]:
+    """The safe command is no parameter at runtime, and a gain change toward it is taken
+    beyond max_switch_jump_v: plays plant (this node) and EDO for the controller."""
+    setc = node.create_client(SetParameters, "/elhs/controller/set_parameters")
+    if not setc.wait_for_service(timeout_sec=30.0):
+        raise SystemExit("no parameter service")
+
+    def set_one(name: str, value: Any) -> dict[str, Any]:
+        res = _call(node, setc, SetParameters.Request(parameters=[_param(name, value)]))
+        r = res.results[0]
+        return {"successful": r.successful, "reason": r.reason}
+
+    out: dict[str, Any] = {"runtime_safe_command": set_one("controller.safe_command_v", 9.0)}
+    spub = node.create_publisher(CylinderState, "/elhs/state", QOS)
+    epub = extra_node("edo").create_publisher(ObserverEstimate, "/elhs/estimate", QOS)
+    cmds: dict[int, tuple[float, int]] = {}
+    node.create_subscription(
+        ValveCommand,
+        "/elhs/command",
+        lambda m: cmds.__setitem__(m.state_seq, (m.voltage_v, m.flags)),
+        QOS,
+    )
+    wait_matched(node, [spub, epub, *node.subscriptions])
+
+    def sample(seq: int) -> None:
+        s = state(seq, 0.002)
+        e = ObserverEstimate()
+        e.header = s.header
+        e.state_seq = seq
+        e.position_m = 0.002
+        spub.publish(s)
+        epub.publish(e)
+        spin_until(lambda: seq in cmds, 10.0)
+
+    for seq in range(10):
+        sample(seq)
+    out["strict_limit"] = set_one("controller_node.max_switch_jump_v", 0.0)
+    out["away_from_safe"] = set_one("controller.pid.kp", 2000.0)
+    out["toward_safe"] = set_one("controller.pid.kp", 5.0)
+    for seq in range(10, 12):
+        sample(seq)
+    out["commands"] = cmds
+    return out
+
+
+SCENARIOS: dict[str, tuple[Any, str, str]] = {
+    # scenario: (function, node name, namespace): the peer takes the name of the source
+    # it plays, so that the nodes trust it (issue 7: only the named source is used)
+    "nan_state": (nan_state, "plant_sim", NAMESPACE),
+    "plant_commands": (plant_commands, "controller", NAMESPACE),
+    "plant_timeout": (plant_timeout, "controller", NAMESPACE),
+    "set_params": (set_params, "plant_sim", NAMESPACE),
+    "impostor": (impostor, "impostor", "/"),
+    "future_command": (future_command, "controller", NAMESPACE),
+    "future_state": (future_state, "plant_sim", NAMESPACE),
+    "implausible_state": (implausible_state, "plant_sim", NAMESPACE),
+    "garbage_state": (garbage_state, "plant_sim", NAMESPACE),
+    "describe": (describe, "fake_peer", "/"),
+    "safe_command": (safe_command, "plant_sim", NAMESPACE),
+}
+
+
 def main(scenario: str) -> int:
+    global _EXECUTOR
     prio = os.environ.get("ELHS_RT_PRIORITY")
     if prio:  # as the nodes: SCHED_FIFO before rclpy.init, so DDS threads inherit it
         with contextlib.suppress(OSError):
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(prio)))
+    func, name, namespace = SCENARIOS[scenario]
     rclpy.init()
-    node = rclpy.create_node("fake_peer")
+    _EXECUTOR = SingleThreadedExecutor()
+    node = rclpy.create_node(name, namespace=namespace)
+    _EXECUTOR.add_node(node)
     try:
-        result = {
-            "nan_state": nan_state,
-            "plant_commands": plant_commands,
-            "plant_timeout": plant_timeout,
-            "set_params": set_params,
-        }[scenario](node)
+        result = func(node)
         print("RESULT " + json.dumps(result), flush=True)
         return 0
     finally:
+        _EXECUTOR.shutdown()
+        for n in _EXECUTOR.get_nodes():
+            n.destroy_node()
         node.destroy_node()
         rclpy.try_shutdown()
 

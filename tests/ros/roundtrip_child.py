@@ -25,7 +25,15 @@ from rclpy.node import Node
 
 from elhs_msgs.msg import CylinderState
 
-FIELDS = ("seq", "position_m", "p1_pa", "p2_pa", "supply_pressure_pa", "flags")
+FIELDS = (
+    "seq",
+    "position_m",
+    "p1_pa",
+    "p2_pa",
+    "supply_pressure_pa",
+    "valve_command_v",
+    "flags",
+)
 
 
 def _flag_constants() -> dict[str, int]:

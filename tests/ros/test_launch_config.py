@@ -13,10 +13,8 @@ from pathlib import Path
 import yaml
 from ament_index_python.packages import get_package_prefix
 
-from elhs_bringup.recorder import NODE_PARAMS as RECORDER
-from elhs_controller.controller_node import NODE_PARAMS as CONTROLLER
-from elhs_plant_sim.plant_node import NODE_PARAMS as PLANT
-from elhs_ros.node import COMMON_PARAMS
+from elhs_core.node_params import node_defaults
+from elhs_core.paramfile import render_nodes_config
 from elhs_ros.parameters import plain_value
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -36,10 +34,12 @@ def _flat(tree: dict, prefix: str = "") -> dict:
 def test_nodes_yaml_matches_the_declared_node_parameters() -> None:
     data = yaml.safe_load((ROOT / "config" / "nodes.yaml").read_text())
     given = _flat(data["/**"]["ros__parameters"])
-    declared = {p.name: p.default for p in (*COMMON_PARAMS, *PLANT, *CONTROLLER, *RECORDER)}
+    declared = node_defaults()
     assert set(given) == set(declared)
     for name, value in given.items():
         assert plain_value(value) == declared[name], name
+    # generated from the declarations, not edited by hand
+    assert (ROOT / "config" / "nodes.yaml").read_text() == render_nodes_config()
 
 
 def test_launch_file_starts_installed_executables_with_the_config() -> None:

@@ -28,6 +28,7 @@ FIELDS: dict[str, dict[str, str]] = {
         "p1_pa": F64,
         "p2_pa": F64,
         "supply_pressure_pa": F64,
+        "valve_command_v": F64,
         "flags": U32,
     },
     "ValveCommand": {
@@ -98,6 +99,7 @@ CONSTANTS: dict[str, dict[str, int]] = {
         "FLAG_SAFE_COMMAND_ACTIVE": 64,
         "FLAG_COMMAND_INVALID": 128,
         "FLAG_COMMAND_TIMEOUT": 256,
+        "FLAG_COMMAND_REFUSED": 512,
     },
     "ValveCommand": {"FLAG_FAULT": 1, "FLAG_SATURATED": 2, "FLAG_SAFE_COMMAND": 4},
     "ObserverEstimate": {"FLAG_FAULT": 1, "FLAG_RESET": 2},
@@ -173,6 +175,7 @@ def test_serialisation_round_trip(name: str) -> None:
 
 def test_core_flag_bits_match_the_messages() -> None:
     """The ROS-free core uses the same bits as the messages it fills."""
+    from elhs_core import valve_side
     from elhs_core.controllers import base
     from elhs_core.plant import FLAG_END_STOP
     from elhs_msgs.msg import ControllerStatus, CylinderState
@@ -187,3 +190,5 @@ def test_core_flag_bits_match_the_messages() -> None:
     ):
         assert getattr(base, "FLAG_" + name) == getattr(ControllerStatus, "FLAG_" + name)
     assert FLAG_END_STOP == CylinderState.FLAG_END_STOP
+    for name in ("SAFE_COMMAND_ACTIVE", "COMMAND_INVALID", "COMMAND_TIMEOUT", "COMMAND_REFUSED"):
+        assert getattr(valve_side, "FLAG_" + name) == getattr(CylinderState, "FLAG_" + name)

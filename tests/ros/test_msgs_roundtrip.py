@@ -33,6 +33,7 @@ EXPECTED_FLAGS = {
     "FLAG_SAFE_COMMAND_ACTIVE": 64,
     "FLAG_COMMAND_INVALID": 128,
     "FLAG_COMMAND_TIMEOUT": 256,
+    "FLAG_COMMAND_REFUSED": 512,
 }
 
 SENT: dict[str, Any] = {
@@ -44,6 +45,7 @@ SENT: dict[str, Any] = {
     "p1_pa": 1.0e7 + 0.1,
     "p2_pa": -0.0,
     "supply_pressure_pa": math.nan,
+    "valve_command_v": -9.876543210987654,
     "flags": EXPECTED_FLAGS["FLAG_SUPPLY_INVALID"] | EXPECTED_FLAGS["FLAG_SAFE_COMMAND_ACTIVE"],
 }
 
@@ -111,7 +113,7 @@ def test_cylinder_state_round_trip(ros_child_env: dict[str, str]) -> None:
     assert got["constants"] == EXPECTED_FLAGS
     for name in ("stamp_sec", "stamp_nanosec", "frame_id", "seq", "flags"):
         assert got[name] == SENT[name], name
-    for name in ("position_m", "p1_pa"):
+    for name in ("position_m", "p1_pa", "valve_command_v"):
         assert got[name] == SENT[name], name  # bit-exact float64
     assert got["p2_pa"] == 0.0
     assert math.copysign(1.0, got["p2_pa"]) == -1.0  # sign of zero kept

@@ -74,7 +74,11 @@ def test_runtime_changes_validated_by_the_core(
     line = next(ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT "))
     r = json.loads(line.removeprefix("RESULT "))
     assert not r["bad_gain"]["successful"]
-    assert r["bad_gain"]["reason"].startswith("controller.pid.kp = -1.0: ")
+    # the descriptor's range (rclpy checks it before the node's callback) or the core's
+    # one-line message: either way the reason names the parameter, the value and the bound
+    reason = r["bad_gain"]["reason"]
+    assert "controller.pid.kp" in reason and "-1.0" in reason, reason
+    assert "0.0" in reason or ">= 0" in reason or "> 0" in reason, reason
     assert not r["bad_name"]["successful"]
     assert r["bad_name"]["reason"].startswith("controller.name = 'nope': ")
     assert not r["read_only"]["successful"]

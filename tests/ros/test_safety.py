@@ -19,10 +19,23 @@ from typing import Any
 from suite_util import decode_bag, kill_group, run_child_scenario, start_node, stop, wait_for
 
 PEER = Path(__file__).with_name("fake_peer.py")
+ROOT = Path(__file__).resolve().parents[2]
 CHILD = Path(__file__).with_name("suite_child.py")
 SAFE = 4  # ValveCommand.FLAG_SAFE_COMMAND
 STATUS_FAULT, STATUS_STALE, STATUS_INVALID, STATUS_SAFE = 1, 8, 16, 32
 STATE_SAFE_ACTIVE, STATE_CMD_INVALID, STATE_CMD_TIMEOUT = 64, 128, 256
+
+
+def _daq() -> tuple[int, Any]:
+    """The preset's DAQ output side: (I/O latency in samples, DAC quantiser): the ground
+    truth's valve_command_applied_v of sample k + latency is the DAC of what the valve
+    side applied over the step to sample k (the state's valve_command_v)."""
+    from elhs_core.paramfile import load_params_file
+    from elhs_core.params import from_mapping
+
+    plant = from_mapping(load_params_file(ROOT / "config" / "bench.yaml")).plant
+    q = 2.0 * plant.rated_voltage_v / 2**plant.dac_bits if plant.dac_bits else 0.0
+    return plant.io_latency_samples, (lambda v: round(v / q) * q) if q else (lambda v: v)
 
 
 def _peer(env: dict[str, str], scenario: str, timeout_s: float = 90.0) -> dict[str, Any]:
@@ -90,13 +103,17 @@ def test_plant_replaces_bad_commands_by_the_safe_command(
     finally:
         stop(plant)
     flags = {int(k): v for k, v in r["flags"].items()}
+    valve = {int(k): v for k, v in r["valve"].items()}
     applied = {int(k): v for k, v in r["applied"].items()}
+    latency, dac = _daq()
     for k in (4, 6, 8):  # the samples after the NaN, Inf and 50 V commands
         assert flags[k] & STATE_CMD_INVALID and flags[k] & STATE_SAFE_ACTIVE, (k, flags[k])
-        assert applied[k] == 0.0
+        assert valve[k] == 0.0
+        assert applied[k + latency] == 0.0
     for k in (2, 10):
         assert not flags[k] & (STATE_CMD_INVALID | STATE_SAFE_ACTIVE)
-        assert applied[k] == 1.0
+        assert valve[k] == 1.0
+        assert applied[k + latency] == dac(1.0)
 
 
 def test_plant_goes_safe_when_commands_stop(ros_child_env: dict[str, str], tmp_path: Path) -> None:
@@ -138,8 +155,10 @@ def test_killed_controller_drives_the_valve_safe_and_the_bag_stays_readable(
     after = [m for m in states if m.seq > last_cmd + 1]
     assert len(after) >= 5, "the plant did not keep stepping on the safe command"
     assert all(m.flags & STATE_CMD_TIMEOUT and m.flags & STATE_SAFE_ACTIVE for m in after)
+    assert all(m.valve_command_v == 0.0 for m in after)
     truth = {m.seq: m.valve_command_applied_v for m in msgs["/elhs/truth"]}
-    assert all(truth[m.seq] == 0.0 for m in after)
+    latency, _ = _daq()
+    assert all(truth[m.seq + latency] == 0.0 for m in after if m.seq + latency in truth)
 
 
 def test_ctrl_c_shuts_down_cleanly_with_metadata(
