@@ -93,6 +93,8 @@ class SourceGuard:
                     f"(only {self.source} may publish there): its data is not used"
                 )
             self.foreign.update(shown)
+        if self._intruded and not intruded:  # the foreign publisher just left
+            self._quarantine_until = time.monotonic() + QUARANTINE_S
         self._intruded = intruded
         self._trusted = count == 1 and names == [self.source]
 
