@@ -19,6 +19,7 @@ setup(
         "PyYAML",
         "mcap",
         "rosbags",
+        "distributed",
     ],
     zip_safe=False,
     maintainer="elhs bench maintainers",

@@ -15,7 +15,7 @@ from elhs_core.runner import RunResult
 from elhs_lab import tuning
 from elhs_lab.compare import render_results, run_one
 from elhs_lab.experiments import COMPARED, EXPERIMENTS, experiment_params, load_tuned_gains
-from elhs_lab.tuning import DIVERGED_COST_MM, TUNABLE, evaluate, start_values, tune
+from elhs_lab.tuning import BOUNDS, DIVERGED_COST_MM, TUNABLE, evaluate, start_values, tune
 
 
 @pytest.fixture(scope="module")
@@ -51,7 +51,8 @@ def test_experiments_are_the_four_of_the_issue() -> None:
     assert square.preset == "bench" and square.plant.position_noise_m == 1e-6
 
 
-def test_tuning_starts_from_the_published_gains_and_spends_its_budget() -> None:
+def test_tuning_searches_the_documented_bounds_and_spends_its_budget() -> None:
+    # the published gains are reported beside the result, not searched from
     assert start_values("pidff") == {
         "controller.pidff.kp": 50.0,
         "controller.pidff.ki": 10.0,
@@ -59,9 +60,10 @@ def test_tuning_starts_from_the_published_gains_and_spends_its_budget() -> None:
         "controller.pidff.kv": 60.0,
     }
     result = tune("pid", budget=6, scale=0.05)
-    assert result.evaluations <= 7
-    assert result.cost_mm <= result.start_cost_mm
-    assert math.isfinite(result.cost_mm)
+    assert result.evaluations == 6 == len(result.history)
+    assert math.isfinite(result.cost_mm) and result.cost_mm == min(result.history)
+    assert all(BOUNDS[k][0] <= v <= BOUNDS[k][1] for k, v in result.gains.items())
+    assert math.isfinite(result.start_cost_mm)
 
 
 def _runs_cut_at(fraction: float | None) -> Callable[..., RunResult]:

@@ -129,15 +129,23 @@ def test_load_impulse_recovers_inside_the_funnel(gains: dict[str, dict[str, Any]
     _check_recovered(ours, theirs, quiet, 5.0, 0.1 * peak)
 
 
-def test_without_the_restart_a_raw_step_locks_into_a_limit_cycle(
-    gains: dict[str, dict[str, Any]],
-) -> None:
-    """The defect of issue 9 section 2, kept measurable: the restart is what fixes it."""
-    off = {
-        **gains,
-        "gismc_ppc": {**gains["gismc_ppc"], "controller.gismc_ppc.funnel_restart": False},
-    }
-    stuck = _step("gismc_ppc", off, 2e-3, 5.0)
-    quiet = _hold("gismc_ppc", gains, 5.0, 0.0)
+# gismc_ppc's gains of the tuning that issue 9 reviewed (config/tuned_gains.yaml then)
+ISSUE_9_GAINS = {
+    "controller.gismc_ppc.kappa0": 9.9965,
+    "controller.gismc_ppc.kappa1": 0.68236,
+    "controller.gismc_ppc.kappa2": 79.104,
+    "controller.gismc_ppc.observer_bandwidth_rad_s": 497.41,
+}
+
+
+def test_the_restart_removes_the_limit_cycle_issue_9_found() -> None:
+    """The defect of issue 9 section 2 with the gains it was found with: without the
+    restart a raw 2 mm step at 5 s locks the law into a limit cycle; with it, it recovers."""
+    restart_off = {"gismc_ppc": {**ISSUE_9_GAINS, "controller.gismc_ppc.funnel_restart": False}}
+    stuck = _step("gismc_ppc", restart_off, 2e-3, 5.0)
+    fixed = _step("gismc_ppc", {"gismc_ppc": ISSUE_9_GAINS}, 2e-3, 5.0)
+    quiet = _hold("gismc_ppc", {"gismc_ppc": ISSUE_9_GAINS}, 5.0, 0.0)
     assert _recovery_s(stuck, 5.0, 2e-4) > AFTER_S - 0.5
     assert _tv_per_s(stuck, 5.5) > 10.0 * _tv_per_s(quiet, 5.5)
+    assert _recovery_s(fixed, 5.0, 2e-4) < 0.2
+    assert _tv_per_s(fixed, 5.5) <= 1.5 * _tv_per_s(quiet, 5.5) + 1.0

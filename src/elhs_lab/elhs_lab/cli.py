@@ -114,44 +114,28 @@ def cmd_config(args: argparse.Namespace) -> int:
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
-    from concurrent.futures import ProcessPoolExecutor
-
-    from elhs_lab.tuning import TUNABLE, TUNING_SEED, tune
+    from elhs_lab.parallel import engine
+    from elhs_lab.tuning import TUNABLE, tune_all, write_tuning
 
     names = args.controllers.split(",") if args.controllers else list(TUNABLE)
     for name in names:
         if name not in TUNABLE:
             raise ParameterError("--controllers", name, "must be among " + ", ".join(TUNABLE))
-    print(f"tune: {', '.join(names)}; Nelder-Mead, {args.budget} evaluations each")
-    with ProcessPoolExecutor(max_workers=args.workers) as pool:
-        futures = {n: pool.submit(tune, n, args.budget, 1.0, print) for n in names}
-        results = {n: f.result() for n, f in futures.items()}
-    out = Path(args.out)
-    previous: dict[str, Any] = {}
-    if out.exists():
-        previous = (yaml.safe_load(out.read_text()) or {}).get("gains", {})
-    gains = {**previous, **{n: r.gains for n, r in results.items()}}
-    report = {
-        n: {
-            "start": r.start,
-            "start_cost_mm": r.start_cost_mm,
-            "cost_mm": r.cost_mm,
-            "evaluations": r.evaluations,
-        }
-        for n, r in results.items()
-    }
-    header = (
-        "# Tuned gains of the compared controllers, written by `make tune`\n"
-        "# (elhs_lab/tuning.py: Nelder-Mead in log space from the published gains,\n"
-        f"# the same budget for every controller, tuning noise seed {TUNING_SEED}).\n"
-    )
-    body = {"method": "nelder-mead-log", "budget": args.budget, "gains": gains, "report": report}
-    out.write_text(header + yaml.safe_dump(body, sort_keys=True))
-    for n, r in results.items():
+    budget = 2 * args.budget  # the run at budget B is the first half of this one
+    with engine(args.workers) as eng:
         print(
-            f"  {n:<10} cost {r.start_cost_mm:9.4f} -> {r.cost_mm:8.4f} mm ({r.evaluations} runs)"
+            f"tune: {', '.join(names)}; Latin hypercube + Nelder-Mead, {budget} evaluations "
+            f"each (convergence check at {args.budget}); {eng.description}"
         )
-    print(f"tune: wrote {out}")
+        results = tune_all(names, budget, eng, progress=print)
+    write_tuning(results, args.budget, Path(args.out), Path(args.results), Path(args.docs))
+    for n, r in results.items():
+        half = r.best_after(args.budget)
+        print(
+            f"  {n:<10} best {r.cost_mm:8.4f} mm after {r.evaluations} runs, "
+            f"{half:8.4f} mm after {args.budget} ({(half - r.cost_mm) / r.cost_mm * 100:5.2f} %)"
+        )
+    print(f"tune: wrote {args.out}, {args.results}/tuning.json, {args.docs}/figures/tuning.png")
     return 0
 
 
@@ -189,15 +173,32 @@ def make_parser() -> argparse.ArgumentParser:
     cfg.set_defaults(func=cmd_config)
     tun = sub.add_parser("tune", help="tune the compared controllers (same method and budget)")
     tun.add_argument("--controllers", help="comma-separated subset (default: all five)")
-    tun.add_argument("--budget", type=int, default=80, help="closed-loop evaluations each")
-    tun.add_argument("--workers", type=int, default=2)
+    tun.add_argument(
+        "--budget",
+        type=int,
+        default=80,
+        help="evaluations each B: the search runs 2B and reports the best at B and 2B",
+    )
+    tun.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="local dask workers (default: one per core; 0: serial); SCHEDULER= for a cluster",
+    )
     tun.add_argument("--out", default="config/tuned_gains.yaml")
+    tun.add_argument("--results", default="results")
+    tun.add_argument("--docs", default="docs")
     tun.set_defaults(func=cmd_tune)
     cmp_ = sub.add_parser("compare", help="every controller on every experiment, both gain sets")
     cmp_.add_argument("--results", default="results")
     cmp_.add_argument("--docs", default="docs")
     cmp_.add_argument("--gains", default="config/tuned_gains.yaml")
-    cmp_.add_argument("--workers", type=int, default=2)
+    cmp_.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="local dask workers (default: one per core; 0: serial); SCHEDULER= for a cluster",
+    )
     cmp_.set_defaults(func=cmd_compare)
     return parser
 

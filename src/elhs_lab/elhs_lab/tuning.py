@@ -1,47 +1,119 @@
 """The one tuning method used for every compared controller (``make tune``).
 
-Each controller's tunable gains start at their published values (Table 2; for
-``gismc_ppc``, its documented defaults) and are searched in log space by
-Nelder-Mead with the same budget of closed-loop evaluations for every controller.
-The cost is the mean over the four experiments and two plants of RMSE +
-max |e| / 4 + 0.002 mm per V/s of command total variation (chattering). Without
-the chattering term the search drove ``gismc_ppc``'s observer to a deadbeat
-design whose valve command moved 7 times more than the PID's (155 V against
-23 V of total variation over the 12 s sine) for a few micrometres of RMSE.
-The plants are the nominal bench plant and a "margin" plant
-whose valve gain is 20 % higher, whose mass is 1.5 times larger and whose valve
-bandwidth is 45 Hz instead of 60 Hz. Without the margin plant, the search drove
-every controller to the edge of stability (measured: +20 % valve gain then made
-the tuned PID and PIDFF diverge). The runs use the tuning noise seed
-(``plant.noise_seed = 2``; the comparison uses seed 1), so no controller is
-tuned on the noise it is scored on. A diverged run costs 1000 mm, plus more the
-earlier it diverged, so the search can climb out of unstable regions.
+Same method, budget and search-space policy for pid, pidff, asmc, bceso and
+gismc_ppc (issue 9, section 1):
+
+* **Search space**: the tuned gains of :data:`TUNABLE`, each over the documented
+  log-uniform range of :data:`BOUNDS` (about three decades, bracketing both the
+  published value and the gain's physical scale). No search starts from the
+  published gains or from gismc_ppc's hand-chosen defaults.
+* **Global stage**: a Latin hypercube of ``GLOBAL_PER_DIM`` points per tuned gain
+  (scipy.stats.qmc, seeded), in log space, all evaluated at once (in parallel).
+* **Local stage**: Nelder-Mead in log space from the best point of the global
+  stage, initial steps of a tenth of each range, restarted from its best point with
+  half the steps whenever it converges, until the budget is spent. Points outside
+  the bounds are evaluated at the nearest bound.
+* **Budget**: ``budget`` closed-loop evaluations per controller, the global stage
+  included. The method's sequence of evaluations does not depend on the budget, so
+  a run with budget B is exactly the first B evaluations of a run with budget 2B;
+  ``best_cost_at_half_budget`` of a 2B run is therefore the rerun at half budget,
+  and the convergence check (2B improving no controller by more than 2 %) needs no
+  second search.
+* **Configuration**: each controller in its best honest configuration
+  (:data:`CONFIGURATION`): BCESO's EDO computes h from its own estimates
+  (``observer.h_source = observer``, 10 sub-steps); with the differentiator's
+  velocity it diverges within 10 ms on the bench plant whatever its gains.
+
+The cost is the mean over the four experiments, each shortened to half its length
+(``COST_SCALE``: 6, 6, 5 and 5 s, so that ``make tune`` fits in minutes on two
+cores), and two plants of RMSE + max |e| / 4 + 0.002 mm per V/s of command total
+variation (chattering). Without the chattering term the search drove
+``gismc_ppc``'s observer to a deadbeat design whose valve command moved 7 times
+more than the PID's for a few micrometres of RMSE. The plants are the nominal
+bench plant and a "margin" plant whose valve gain is 20 % higher, whose mass is
+1.5 times larger and whose valve bandwidth is 45 Hz instead of 60 Hz: without it
+the search drove every controller to the edge of stability. The runs use the
+tuning noise seed (``plant.noise_seed = 2``; the comparison uses seed 1). A
+diverged run costs 1000 mm, plus more the earlier it diverged.
 """
 
 from __future__ import annotations
 
+import json
 import math
+import threading
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+import yaml
 from scipy.optimize import minimize
+from scipy.stats import qmc
 
 from elhs_core.params import preset
 from elhs_core.runner import run_closed_loop
 from elhs_lab.experiments import EXPERIMENTS, experiment_params
+from elhs_lab.parallel import Engine
 
-__all__ = ["TUNABLE", "TuningResult", "evaluate", "tune"]
+__all__ = [
+    "BOUNDS",
+    "CONFIGURATION",
+    "COST_SCALE",
+    "TUNABLE",
+    "TuningResult",
+    "evaluate",
+    "start_values",
+    "tune",
+    "tune_all",
+    "write_tuning",
+]
 
 TUNING_SEED = 2
+SEARCH_SEED = 9
 DIVERGED_COST_MM = 1000.0
+REFUSED_COST_MM = 10 * DIVERGED_COST_MM
 CHATTER_COST_MM_PER_V_S = 0.002
+COST_SCALE = 0.5
+GLOBAL_PER_DIM = 10
 MARGIN_PLANT = {
     "plant.valve_gain_scale": 1.2,
     "plant.mass_scale": 1.5,
     "plant.spool_natural_frequency_hz": 45.0,
+}
+PLANTS: tuple[Mapping[str, Any], ...] = ({}, MARGIN_PLANT)
+
+# (low, high) of every tuned gain, SI units; searched log-uniformly
+BOUNDS: dict[str, tuple[float, float]] = {
+    # PID: loop gain kp * b (b ~ 0.32 m/s per V) from 10 to 1e4 1/s
+    "controller.pid.kp": (30.0, 3.0e4),
+    "controller.pid.ki": (1.0, 1.0e5),
+    "controller.pid.kd": (1.0e-5, 3.0),
+    "controller.pidff.kp": (30.0, 3.0e4),
+    "controller.pidff.ki": (1.0, 1.0e5),
+    "controller.pidff.kd": (1.0e-5, 3.0),
+    # the flow feed-forward is 3.1 V s/m, Table 2 says 60
+    "controller.pidff.kv": (0.1, 100.0),
+    "controller.asmc.k1": (0.05, 50.0),
+    "controller.asmc.ks": (0.01, 3000.0),
+    "controller.asmc.k3": (1.0, 3000.0),
+    "controller.asmc.lam": (0.3, 300.0),
+    "controller.bceso.k1": (1.0, 1000.0),
+    "controller.bceso.k2": (1.0, 1000.0),
+    "controller.bceso.k3": (1.0, 1000.0),
+    "observer.l1": (4.0, 4000.0),
+    "controller.gismc_ppc.kappa0": (0.3, 300.0),
+    "controller.gismc_ppc.kappa1": (0.01, 100.0),
+    "controller.gismc_ppc.kappa2": (3.0, 3000.0),
+    "controller.gismc_ppc.observer_bandwidth_rad_s": (3.0, 3000.0),
+}
+
+# fixed settings of a controller's best honest configuration (not searched)
+CONFIGURATION: dict[str, dict[str, Any]] = {
+    "bceso": {"observer.h_source": "observer", "observer.substeps": 10},
 }
 
 
@@ -79,7 +151,7 @@ TUNABLE: dict[str, tuple[str, ...]] = _tunable()
 
 
 def start_values(controller: str) -> dict[str, float]:
-    """The published gains the search starts from."""
+    """The published gains (Table 2; gismc_ppc's defaults): reported, not searched from."""
     defaults = preset("bench")
     out: dict[str, float] = {}
     for name in TUNABLE[controller]:
@@ -90,29 +162,67 @@ def start_values(controller: str) -> dict[str, float]:
     return out
 
 
-def evaluate(
-    controller: str, gains: Mapping[str, float], seed: int = TUNING_SEED, scale: float = 1.0
-) -> float:
-    """Tuning cost of one gain set (mm); ``scale`` shortens the runs (tests)."""
-    total = 0.0
-    runs = [(e, plant) for e in EXPERIMENTS for plant in ({}, MARGIN_PLANT)]
-    for experiment, plant in runs:
-        duration = EXPERIMENTS[experiment]["loop.duration_s"] * scale
+def _runs(scale: float) -> list[tuple[str, Mapping[str, Any], float]]:
+    return [
+        (e, plant, EXPERIMENTS[e]["loop.duration_s"] * scale)
+        for e in EXPERIMENTS
+        for plant in PLANTS
+    ]
+
+
+def run_cost(args: tuple[str, Mapping[str, Any], str, Mapping[str, Any], float, int]) -> float:
+    """The cost (mm) of one run: one experiment on one plant with one gain set."""
+    controller, gains, experiment, plant, duration, seed = args
+    try:
         params = experiment_params(
             experiment,
             controller,
-            gains,
+            {**CONFIGURATION.get(controller, {}), **gains},
             {"plant.noise_seed": seed, "loop.duration_s": duration, **plant},
         )
-        result = run_closed_loop(params)
-        m = result.metrics
-        if m.diverged or not math.isfinite(m.rmse_m):
-            done = len(result.series["t_s"]) / (duration * params.loop.rate_hz)
-            total += DIVERGED_COST_MM * (2.0 - done)
-        else:
-            chatter = CHATTER_COST_MM_PER_V_S * m.chattering_v / max(m.duration_s, 1e-9)
-            total += m.rmse_m * 1e3 + 0.25 * m.max_abs_error_m * 1e3 + chatter
-    return total / len(runs)
+    except ValueError:  # a gain the schema refuses (e.g. out of its range)
+        return REFUSED_COST_MM
+    result = run_closed_loop(params)
+    m = result.metrics
+    if m.diverged or not math.isfinite(m.rmse_m):
+        done = len(result.series["t_s"]) / (duration * params.loop.rate_hz)
+        return DIVERGED_COST_MM * (2.0 - done)
+    chatter = CHATTER_COST_MM_PER_V_S * m.chattering_v / max(m.duration_s, 1e-9)
+    return float(m.rmse_m * 1e3 + 0.25 * m.max_abs_error_m * 1e3 + chatter)
+
+
+def _jobs(
+    controller: str, gains: Mapping[str, float], seed: int, scale: float
+) -> list[tuple[str, Mapping[str, Any], str, Mapping[str, Any], float, int]]:
+    return [(controller, dict(gains), e, p, d, seed) for e, p, d in _runs(scale)]
+
+
+def evaluate(
+    controller: str,
+    gains: Mapping[str, float],
+    seed: int = TUNING_SEED,
+    scale: float = 1.0,
+    engine: Engine | None = None,
+) -> float:
+    """Tuning cost of one gain set (mm): the mean of :func:`run_cost` over the
+    experiments and plants. ``scale`` shortens the runs (the tuner uses
+    ``COST_SCALE``)."""
+    return evaluate_many(controller, [gains], seed, scale, engine)[0]
+
+
+def evaluate_many(
+    controller: str,
+    gain_sets: Sequence[Mapping[str, float]],
+    seed: int = TUNING_SEED,
+    scale: float = 1.0,
+    engine: Engine | None = None,
+) -> list[float]:
+    """:func:`evaluate` of several gain sets, every run submitted at once."""
+    jobs = [job for gains in gain_sets for job in _jobs(controller, gains, seed, scale)]
+    costs = (engine or Engine()).map(run_cost, jobs)
+    n = len(_runs(scale))
+    # summed in a fixed order: the same float result on any engine
+    return [sum(costs[i * n : (i + 1) * n]) / n for i in range(len(gain_sets))]
 
 
 @dataclass
@@ -120,50 +230,213 @@ class TuningResult:
     controller: str
     start: dict[str, float]
     gains: dict[str, float]
-    start_cost_mm: float
+    start_cost_mm: float  # the published gains' cost (reported for reference)
     cost_mm: float
     evaluations: int
+    seed: int = SEARCH_SEED
+    history: list[float] = field(default_factory=list)  # cost of each evaluation, in order
+
+    def best_after(self, evaluations: int) -> float:
+        """The best cost found in the first ``evaluations`` evaluations."""
+        return min(self.history[:evaluations]) if self.history else math.inf
+
+
+class _BudgetSpentError(Exception):
+    pass
 
 
 def tune(
     controller: str,
-    budget: int = 80,
-    scale: float = 1.0,
+    budget: int = 120,
+    scale: float = COST_SCALE,
     progress: Callable[[str], None] | None = None,
+    engine: Engine | None = None,
+    seed: int = SEARCH_SEED,
+    global_per_dim: int = GLOBAL_PER_DIM,
 ) -> TuningResult:
-    """Nelder-Mead in log space from the published gains, ``budget`` evaluations."""
-    start = start_values(controller)
-    names: Sequence[str] = list(start)
-    x0 = np.log(np.array([start[n] for n in names]))
-    count = 0
-    best: tuple[float, npt.NDArray[np.float64]] = (math.inf, x0)
+    """Latin hypercube, then Nelder-Mead with restarts, ``budget`` evaluations."""
+    names: Sequence[str] = TUNABLE[controller]
+    lo = np.log(np.array([BOUNDS[n][0] for n in names]))
+    hi = np.log(np.array([BOUNDS[n][1] for n in names]))
+    dim = len(names)
+    history: list[float] = []
+    points: list[npt.NDArray[np.float64]] = []
+    cache: dict[tuple[float, ...], float] = {}
+
+    def gains_of(logx: npt.NDArray[np.float64]) -> dict[str, float]:
+        return dict(zip(names, np.exp(np.clip(logx, lo, hi)).tolist(), strict=True))
+
+    def record(logx: npt.NDArray[np.float64], value: float) -> None:
+        if history and value < min(history) and progress is not None:
+            progress(f"{controller}: eval {len(history) + 1:3d} cost {value:9.4f} mm")
+        history.append(value)
+        points.append(np.clip(logx, lo, hi))
+
+    # global stage: one batch, evaluated in parallel
+    offset = sum(map(ord, controller))  # a stream of its own per controller
+    sample = qmc.LatinHypercube(d=dim, seed=seed * 1000 + offset).random(global_per_dim * dim)
+    starts = [lo + u * (hi - lo) for u in sample][:budget]
+    values = evaluate_many(controller, [gains_of(x) for x in starts], scale=scale, engine=engine)
+    for x, value in zip(starts, values, strict=True):
+        cache[tuple(np.clip(x, lo, hi).tolist())] = value
+        record(x, value)
 
     def cost(logx: npt.NDArray[np.float64]) -> float:
-        nonlocal count, best
-        count += 1
-        gains = dict(zip(names, np.exp(logx).tolist(), strict=True))
-        try:
-            value = evaluate(controller, gains, scale=scale)
-        except ValueError:  # a gain the schema refuses (e.g. out of its range)
-            value = 10 * DIVERGED_COST_MM
-        if value < best[0]:
-            best = (value, logx.copy())
-            if progress is not None:
-                progress(f"{controller}: eval {count:3d} cost {value:9.4f} mm")
+        key = tuple(np.clip(logx, lo, hi).tolist())
+        if key in cache:
+            return cache[key]
+        if len(history) >= budget:
+            raise _BudgetSpentError
+        value = evaluate(controller, gains_of(logx), scale=scale, engine=engine)
+        cache[key] = value
+        record(logx, value)
         return value
 
-    start_cost = cost(x0)
-    simplex = [x0] + [x0 + np.eye(len(x0))[i] * math.log(2.0) for i in range(len(x0))]
-    minimize(
-        cost,
-        x0,
-        method="Nelder-Mead",
-        options={
-            "maxfev": budget - 1,
-            "initial_simplex": np.array(simplex),
-            "xatol": 1e-3,
-            "fatol": 1e-4,
-        },
+    # local stage: Nelder-Mead from the best point, restarted with half the steps
+    step = 0.1 * (hi - lo)
+    while len(history) < budget:
+        best = points[int(np.argmin(history))]
+        simplex = np.array([best] + [best + np.eye(dim)[i] * step[i] for i in range(dim)])
+        try:
+            minimize(
+                cost,
+                best,
+                method="Nelder-Mead",
+                options={
+                    "maxfev": 10 * budget,
+                    "initial_simplex": simplex,
+                    "xatol": 1e-3,
+                    "fatol": 1e-5,
+                },
+            )
+        except _BudgetSpentError:
+            break
+        step = 0.5 * step
+        if float(np.max(step)) < 1e-4:
+            step = 0.1 * (hi - lo)  # converged to the point: start wide again
+    i = int(np.argmin(history))
+    start = start_values(controller)
+    published = evaluate(controller, start, scale=scale, engine=engine)
+    return TuningResult(
+        controller,
+        start,
+        gains_of(points[i]),
+        published,
+        history[i],
+        len(history),
+        seed,
+        history,
     )
-    gains = dict(zip(names, np.exp(best[1]).tolist(), strict=True))
-    return TuningResult(controller, start, gains, start_cost, best[0], count)
+
+
+def tune_all(
+    controllers: Sequence[str],
+    budget: int,
+    engine: Engine,
+    scale: float = COST_SCALE,
+    progress: Callable[[str], None] | None = None,
+    seed: int = SEARCH_SEED,
+) -> dict[str, TuningResult]:
+    """Every controller's search at once, each a sequential stream of evaluations
+    submitted to ``engine`` (threads here only wait for it); serial engine: one by one."""
+    lock = threading.Lock()
+
+    def say(text: str) -> None:
+        if progress is not None:
+            with lock:
+                progress(text)
+
+    def one(name: str) -> TuningResult:
+        return tune(name, budget, scale, say, engine, seed)
+
+    if engine.client is None:
+        return {n: one(n) for n in controllers}
+    with ThreadPoolExecutor(max_workers=len(controllers)) as pool:
+        futures = {n: pool.submit(one, n) for n in controllers}
+        return {n: f.result() for n, f in futures.items()}
+
+
+def write_tuning(
+    results: Mapping[str, TuningResult],
+    budget: int,
+    gains_file: Path,
+    results_dir: Path,
+    docs_dir: Path,
+) -> dict[str, Any]:
+    """``config/tuned_gains.yaml``, ``results/tuning.json`` and the convergence figure.
+
+    ``budget`` is B: the searches ran 2B evaluations; ``best_cost_at_half_budget``
+    is the best of the first B (the run at budget B), ``improvement_pct`` what the
+    second B gained.
+    """
+    previous: dict[str, Any] = {}
+    if gains_file.exists():
+        previous = (yaml.safe_load(gains_file.read_text()) or {}).get("gains", {})
+    gains = {
+        **previous,
+        **{n: {**CONFIGURATION.get(n, {}), **r.gains} for n, r in results.items()},
+    }
+    report: dict[str, Any] = {}
+    for n, r in results.items():
+        half = r.best_after(budget)
+        report[n] = {
+            "best_cost": r.cost_mm,
+            "evaluations": r.evaluations,
+            "best_cost_at_half_budget": half,
+            "improvement_pct": (half - r.cost_mm) / r.cost_mm * 100.0,
+            "seed": r.seed,
+            "published_gains_cost": r.start_cost_mm,
+            "gains": r.gains,
+            "bounds": {k: list(BOUNDS[k]) for k in TUNABLE[n]},
+            "configuration": CONFIGURATION.get(n, {}),
+            "history": r.history,
+        }
+    summary = {
+        "method": "latin-hypercube + nelder-mead (log space)",
+        "global_points_per_gain": GLOBAL_PER_DIM,
+        "budget": 2 * budget,
+        "half_budget": budget,
+        "cost_scale": COST_SCALE,
+        "noise_seed": TUNING_SEED,
+        "converged": all(v["improvement_pct"] <= 2.0 for v in report.values()),
+        "controllers": report,
+    }
+    header = (
+        "# Tuned gains of the compared controllers, written by `make tune`\n"
+        "# (elhs_lab/tuning.py: Latin hypercube over documented bounds, then Nelder-Mead,\n"
+        f"# the same budget for every controller, noise seed {TUNING_SEED}; convergence in\n"
+        "# results/tuning.json).\n"
+    )
+    brief = {
+        n: {k: v for k, v in r.items() if k not in ("history", "gains", "bounds")}
+        for n, r in report.items()
+    }
+    body = {"method": summary["method"], "budget": 2 * budget, "gains": gains, "report": brief}
+    gains_file.write_text(header + yaml.safe_dump(body, sort_keys=True))
+    results_dir.mkdir(parents=True, exist_ok=True)
+    (results_dir / "tuning.json").write_text(json.dumps(summary, indent=2) + "\n")
+    _plot_convergence(results, budget, docs_dir / "figures" / "tuning.png")
+    return summary
+
+
+def _plot_convergence(results: Mapping[str, TuningResult], budget: int, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(figsize=(8, 5))
+    for n, r in results.items():
+        best = np.minimum.accumulate(np.array(r.history))
+        ax.semilogy(np.arange(1, len(best) + 1), best, label=f"{n} ({r.cost_mm:.4f} mm)")
+    ax.axvline(budget, color="k", ls=":", lw=1, label=f"half budget ({budget})")
+    ax.axvline(GLOBAL_PER_DIM * 4, color="grey", ls="--", lw=0.8, label="end of the LHS (4 gains)")
+    ax.set_xlabel("closed-loop evaluations")
+    ax.set_ylabel("best cost so far (mm)")
+    ax.set_title("make tune: convergence (same method and budget for every controller)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
