@@ -371,3 +371,88 @@ def test_fuzz_frames_and_commands_never_move_a_valve_that_is_not_active(make_rig
     fb = m.exchange(-2.0)
     assert fb is not None and fb.state == ACTIVE and fb.actual_v == pytest.approx(-2.0, abs=1e-3)
     assert v.state in (ACTIVE, SWITCHED_ON, READY, FAULT, SWITCH_ON_DISABLED)
+
+
+# -- the bridge core through the CiA 408 valve of the bench emulator (lockstep) ----------------
+def test_lockstep_loop_through_the_emulator_cia408_valve() -> None:
+    import dataclasses
+    import queue
+
+    from elhs_core.node_params import BridgeParams
+    from elhs_core.params import from_mapping
+    from elhs_daq_bridge.bridge_core import ARMED, BridgeCore
+    from elhs_daq_bridge.emulator import Emulator
+    from elhs_daq_bridge.frames import Calibration, Codec
+
+    channel = f"cia408-{next(CHANNELS)}"
+    params = from_mapping({"preset": "bench", "controller.name": "pid"})
+    b = dataclasses.replace(BridgeParams(), lockstep_timeout_s=2.0)
+    emu_bus = can.Bus(interface="virtual", channel=channel)
+    bus = can.Bus(interface="virtual", channel=channel)
+    steps = 300
+    emu = Emulator(emu_bus, params, b, lockstep=True, steps=steps)
+    emu_notifier = can.Notifier(emu_bus, [emu.on_message], timeout=0.05)
+    valve = emu.attach_cia408_valve(emu_notifier)
+    stop = threading.Event()
+    thread = threading.Thread(target=emu.run, args=(stop,), daemon=True)
+    thread.start()
+    # the bridge: canopen owns the bus's one notifier, the sensor listener is added to it
+    net = attach_network(bus)
+    frames_in: queue.Queue[can.Message] = queue.Queue()
+    assert net.notifier is not None
+    net.notifier.add_listener(frames_in.put)
+    codec = Codec()
+    core = BridgeCore(codec, Calibration.from_params(b), b, lockstep=True)
+    master = Cia408Master(net, Cia408Config(rpdo_timeout_ms=2500, valve_consumer_ms=500))
+    out = cia408.Cia408Output(master, codec)
+
+    def send(frames: list[object]) -> None:
+        for f in out.route(frames, core.state == ARMED):  # type: ignore[arg-type]
+            bus.send(can.Message(arbitration_id=f.frame_id, data=f.data, is_extended_id=False))
+
+    try:
+        assert master.configure() == "" and valve.state == READY
+        send([core.config_frame()])
+        commanded: dict[int, float] = {}
+        armed = False
+        deadline = time.monotonic() + 8.0
+        while emu.k < steps and time.monotonic() < deadline:
+            try:
+                msg = frames_in.get(timeout=0.05)
+            except queue.Empty:
+                continue
+            now = time.monotonic()
+            for s in core.on_frame(msg.arbitration_id, bytes(msg.data), now):
+                if not armed:
+                    assert emu.k == 0  # lockstep: time holds until the bridge is armed
+                    ok, why, frames = core.arm(now)
+                    assert ok, why
+                    assert out.arm() == ""
+                    armed = True
+                    send(frames)
+                v = 1.0 * math.sin(s.seq * 0.05)  # a test command
+                frames = core.on_command(v, s.seq, now, True)
+                if frames:
+                    commanded[s.seq] = core._sent_v  # after the core's limits
+                send(frames)
+        assert emu.k == steps, emu.k
+        assert valve.state == ACTIVE and master.faults == []
+        applied = {int(k): u for (k, u, _, _) in emu.log}
+        q = 10.0 / FULL_SCALE
+        # the valve got each sample's command (after the core's limits), within one count
+        diffs = [abs(applied[k] - commanded[k]) for k in range(1, steps) if k in commanded]
+        assert len(diffs) > steps - 5 and max(diffs) <= q, max(diffs)  # DBC + 0x6300 rounding
+        assert max(abs(u) for u in applied.values()) > 0.5  # it did move
+        assert master.counters["tpdos"] >= steps - 1
+        send(core.disarm("test"))  # safe: the device leaves the active state
+        assert wait_until(lambda: valve.state == READY and valve.spool_command_v == 0.0)
+    finally:
+        stop.set()
+        thread.join(5)
+        master.close()
+        valve.stop()
+        detach_network(valve.network, owned=False)
+        emu_notifier.stop()
+        detach_network(net, owned=True)
+        emu_bus.shutdown()
+        bus.shutdown()

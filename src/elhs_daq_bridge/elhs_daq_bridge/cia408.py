@@ -59,6 +59,7 @@ __all__ = [
     "VALVE_NODE_ID",
     "Cia408Config",
     "Cia408Master",
+    "Cia408Output",
     "Feedback",
     "ValveDevice",
     "attach_network",
@@ -326,7 +327,8 @@ class ValveDevice:
         self.last_rpdo_t = math.inf
         self._pending: tuple[int, int] | None = None  # RPDO (cw, setpoint) for the next SYNC
         self.counters = {"syncs": 0, "rpdos": 0, "tpdos": 0, "bad_pdos": 0, "trips": 0}
-        self.on_change: Callable[[], None] | None = None  # the emulator's hook
+        self.on_change: Callable[[], None] | None = None  # the emulator's hooks
+        self.on_sync: Callable[[float], None] | None = None  # spool command (V) at a SYNC
         self.node.add_read_callback(self._on_read)
         self.node.add_write_callback(self._on_write)
         self._stop = threading.Event()
@@ -364,6 +366,10 @@ class ValveDevice:
     @property
     def nmt_operational(self) -> bool:
         return self.node.nmt.state == "OPERATIONAL"
+
+    @property
+    def active(self) -> bool:
+        return self.state == ACTIVE
 
     @property
     def status_word(self) -> int:
@@ -497,7 +503,10 @@ class ValveDevice:
                 "<Hh", self.status_word, self.spool if self.state == ACTIVE else 0
             )
             self.counters["tpdos"] += 1
+            hook = self.on_sync
         self.network.send_message(self._tpdo_id, payload)
+        if hook is not None:
+            hook(self.spool_command_v)
 
     # -- the timer --------------------------------------------------------------------------
     def check(self, now: float) -> None:
@@ -842,3 +851,48 @@ class Cia408Master:
         if self.configured:
             self.safe()
         self.stop_heartbeat()
+
+
+class Cia408Output:
+    """The bridge core's valve frames to the CiA 408 valve (the ``canopen`` backend).
+
+    :class:`~elhs_daq_bridge.bridge_core.BridgeCore` decides, as for the DAQ backend,
+    what the valve gets and when (``VALVE_SETPOINT`` frames: voltage, ``Enable``); here
+    each such frame becomes one RPDO + SYNC instead of going on the bus: enabled and
+    armed, the set-point; otherwise the null set-point with the device out of the
+    active state. Every other frame (``DAQ_CONFIG`` to the DAQ) passes through.
+    """
+
+    def __init__(self, master: Cia408Master, codec: Any) -> None:
+        self.master = master
+        self.codec = codec  # elhs_daq_bridge.frames.Codec
+        self.setpoint_id = codec.frame_id("VALVE_SETPOINT")
+
+    def route(self, frames: list[Any], armed: bool) -> list[Any]:
+        """Send the setpoint frames to the valve; the frames left for the bus.
+        ``armed``: the core's state after the call that gave ``frames``; not armed, the
+        valve leaves the active state at once even without a frame (lockstep answers
+        each sample once)."""
+        if not armed and self.master.active:
+            self.master.safe()
+        rest = []
+        for f in frames:
+            if f.frame_id != self.setpoint_id:
+                rest.append(f)
+                continue
+            decoded = self.codec.decode(f.frame_id, f.data)
+            signals = decoded[1] if decoded is not None else {}
+            if signals.get("Enable") and self.master.active:
+                self.master.send(signals["SetpointVoltage"])
+            elif self.master.active:
+                self.master.safe()
+            else:
+                self.master.send(0.0)  # feeds the valve's RPDO deadline while disarmed
+        return rest
+
+    def arm(self) -> str:
+        """After the core armed: the valve to the active state ("" or why not)."""
+        return self.master.enable()
+
+    def check(self, now: float) -> list[str]:
+        return self.master.check(now)

@@ -24,6 +24,13 @@ integrated) until the first enabled setpoint, as a bench at rest before its run.
 arrived (while it waits, sample k's frames are repeated every 10 ms, as a DAQ that
 keeps sampling a frozen plant would), so a lockstep run over CAN is deterministic.
 
+CiA 408 valve (``--valve canopen``, the bridge's ``canopen`` backend): the valve is a
+CANopen device on the same bus (:class:`elhs_daq_bridge.cia408.ValveDevice`, node
+0x20, sharing the emulator's one notifier): the plant gets its spool command (null
+unless the device is in its active state), it trips to null by its own heartbeat
+consumer and RPDO deadline, and in lockstep each SYNC answers the current sample.
+``--refuse-active``: the valve never enters the active state.
+
 Fault injection (``--drop``, ``--duplicate``, ``--corrupt``, ``--delay-ms`` with a
 rate each, ``--silent-sensor A|B`` from ``--fault-after`` s, ``--bus-off-after`` s for
 ``--bus-off-s``): the bridge's tests use it. ``--truth FILE`` writes what the valve
@@ -133,6 +140,28 @@ class Emulator:
         self._measured: Any = None
         self._running = False
         self.daq_seq = 0
+        self.cia: Any = None  # the CiA 408 valve (attach_cia408_valve), else the DAQ's input
+
+    def attach_cia408_valve(self, notifier: can.Notifier, refuse_active: bool = False) -> Any:
+        """Put the CiA 408 valve on the bus (sharing ``notifier``); the plant follows it."""
+        from elhs_daq_bridge.cia408 import ValveDevice, attach_network
+
+        valve = ValveDevice(
+            attach_network(self.bus, notifier),
+            rated_voltage_v=self.rated_v,
+            refuse_active=refuse_active,
+        )
+        valve.on_sync = self._on_valve_sync
+        valve.boot()
+        valve.start()
+        self.cia = valve
+        return valve
+
+    def _on_valve_sync(self, spool_v: float) -> None:
+        with self._lock:
+            self.counters["setpoints"] += 1
+            self._last_setpoint_t = time.monotonic()
+            self._answer[self.k % 65536] = spool_v  # lockstep: the SYNC answers sample k
 
     # -- bus in -----------------------------------------------------------------------
     def on_message(self, msg: can.Message) -> None:
@@ -232,6 +261,10 @@ class Emulator:
     # -- stepping ---------------------------------------------------------------------
     def _output(self, now: float) -> float:
         """The DAQ output for the next period (its watchdog first)."""
+        if self.cia is not None:  # the CiA 408 valve: its own deadlines, its own null
+            v = float(self.cia.spool_command_v)
+            self.enabled = bool(self.cia.active)
+            return v
         with self._lock:
             if self.enabled and now - self._last_setpoint_t > self.watchdog_s:
                 self.enabled = False
@@ -297,7 +330,8 @@ class Emulator:
                     next_status = now + 0.1
                 time.sleep(0.0001)
                 continue
-            self._step(answer if self.enabled else SAFE_COMMAND_V, now)
+            enabled = self.enabled or self.cia is not None  # the valve's answer is its spool
+            self._step(answer if enabled else SAFE_COMMAND_V, now)
             self.send_sample()
             last_sent = now
 
@@ -349,6 +383,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--fault-after", type=float, default=0.0)
     parser.add_argument("--bus-off-after", type=float, default=-1.0)
     parser.add_argument("--bus-off-s", type=float, default=0.0)
+    parser.add_argument("--valve", choices=("daq", "canopen"), default="daq")
+    parser.add_argument("--refuse-active", action="store_true", help="CiA 408 valve: never active")
     args = parser.parse_args(argv)
     try:
         params, bridge = _params(args)
@@ -380,6 +416,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         bus = open_bus(args.interface, args.channel)
     emu = Emulator(bus, params, bridge, args.mode == "lockstep", steps, faults)
     notifier = can.Notifier(bus, [emu.on_message])
+    if args.valve == "canopen":
+        emu.attach_cia408_valve(notifier, args.refuse_active)
     if args.ready_file:
         Path(args.ready_file).touch()
     stop = threading.Event()
@@ -392,6 +430,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         if args.truth:
             emu.write_truth(Path(args.truth))
+        if emu.cia is not None:
+            emu.cia.stop()
         notifier.stop()
         bus.shutdown()
         if server is not None:
