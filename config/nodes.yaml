@@ -36,6 +36,7 @@
       fd: false
       data_bitrate: 2000000
       dbc_file: ''
+      backend: daq
       command_timeout_s: 0.005
       sensor_timeout_s: 0.005
       lockstep_timeout_s: 2.0

@@ -85,3 +85,22 @@ def test_realtime_run_over_can_records_a_complete_bag(
     assert any(s.state == 1 for s in status)  # armed through the service
     assert status[-1].faults == [] or code == 4
     assert (run_dir / "stats" / "emulator_truth.npz").exists()
+
+
+def test_lockstep_over_canopen_with_the_cia408_valve(
+    ros_child_env: dict[str, str], tmp_path: Path
+) -> None:
+    """``--plant canopen``: the valve is a CiA 408 device (state machine, RPDO + SYNC)."""
+    code, run_dir, summary, text = run_suite(
+        ros_child_env,
+        tmp_path,
+        ["--plant", "canopen", "--controller", "pid", "--duration", "1", "--quiet"],
+    )
+    assert code == 0, text
+    assert summary["samples"] == 1000 and summary["missing_messages"] == 0
+    assert summary["plant"]["fresh_command_steps"] == 1000, summary["plant"]
+    assert summary["plant"]["faults_latched"] == 0
+    log = (run_dir / "logs" / "daq_bridge.log").read_text()
+    assert "armed" in log and "run complete" in log
+    # tracking like the DAQ backend's (the setpoint's 16-bit scaling differs a little)
+    assert summary["metrics"]["rmse_mm"] < 2.5 and not summary["metrics"]["diverged"]

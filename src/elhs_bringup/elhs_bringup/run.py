@@ -108,7 +108,7 @@ PROGRAMS = {
     ),
 }
 EMULATOR = "emulator"  # the bench behind the bus (not a ROS node): PLANT=can
-PLANTS = ("sim", "can")
+PLANTS = ("sim", "can", "canopen")
 
 
 def free_port() -> int:
@@ -212,8 +212,9 @@ class Suite:
         self.params = params
         self.plant = plant
         self.plant_node = "plant_sim" if plant == "sim" else "daq_bridge"
+        self.over_can = plant in ("can", "canopen")
         # the bridge's and the emulator's UDP ports on 127.0.0.1 (elhs_daq_bridge.udp_bus)
-        self.can_ports = (free_port(), free_port()) if plant == "can" else (0, 0)
+        self.can_ports = (free_port(), free_port()) if self.over_can else (0, 0)
         self.run_dir = run_dir
         self.mode = mode
         self.compose = compose
@@ -234,7 +235,7 @@ class Suite:
     # -- processes ----------------------------------------------------------------------
     def programs(self) -> list[str]:
         control = ["edo_controller"] if self.compose else ["edo", "controller"]
-        if self.plant == "can":
+        if self.over_can:
             return ["recorder", *control, EMULATOR, "daq_bridge"]
         return ["recorder", *control, "plant_sim"]
 
@@ -263,6 +264,7 @@ class Suite:
             str(run / "stats" / "emulator_truth.npz"),
             "--ready-file",
             str(run / "stats" / "emulator.ready"),
+            *(["--valve", "canopen"] if self.plant == "canopen" else []),
             *[
                 a
                 for k, v in self.node_params.items()
@@ -284,8 +286,9 @@ class Suite:
             "recorder.bag_dir": str(run),
             "recorder.git_revision": self.git_rev,
         }
-        if self.plant == "can":
+        if self.over_can:
             overrides["state_source"] = "daq_bridge"
+            overrides["bridge.backend"] = "canopen" if self.plant == "canopen" else "daq"
             overrides["bridge.interface"] = "udp"
             overrides["bridge.channel"] = f"{self.can_ports[0]}>{self.can_ports[1]}"
             overrides["bridge.autostart"] = False
@@ -382,7 +385,7 @@ class Suite:
             ("controller", f"{ns}/status"): 1,
             ("edo", f"{ns}/estimate"): 1 + separate,  # recorder (, controller)
         }
-        if self.plant == "sim":
+        if not self.over_can:
             out[(plant, f"{ns}/truth")] = 1
             if self.mode == "lockstep":
                 out[(plant, "/clock")] = 1
@@ -401,7 +404,7 @@ class Suite:
         assert self.monitor is not None
         self._cpu0 = self.cpu_seconds()
         self.t_started = time.monotonic()
-        if self.plant == "can":  # publish samples, then arm as an operator would
+        if self.over_can:  # publish samples, then arm as an operator would
             self.monitor.trigger("daq_bridge/start")
             self._arm()
         else:
@@ -616,6 +619,7 @@ def exit_reasons(summary: dict[str, Any], mode: str) -> list[tuple[int, str]]:
             for k in ("future_commands", "old_commands", "foreign_commands", "malformed_commands")
         ),
         "invalid commands": int(plant.get("invalid_commands", 0)),
+        "faults latched by the bridge": int(plant.get("faults_latched", 0)),
     }
     ctl = summary.get("controller_counters") or {}
     events["safe commands of the controller"] = int(ctl.get("safe_commands", 0))
@@ -640,7 +644,8 @@ def make_parser() -> argparse.ArgumentParser:
         "--plant",
         default="sim",
         choices=PLANTS,
-        help="sim: plant_sim; can: the bench emulator behind CAN frames and daq_bridge",
+        help="sim: plant_sim; can: the bench emulator behind CAN frames and daq_bridge; "
+        "canopen: the same with the CiA 408 valve",
     )
     parser.add_argument(
         "--rt-priority",

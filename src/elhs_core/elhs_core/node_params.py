@@ -188,6 +188,12 @@ class BridgeParams:
         2_000_000, "CAN FD data-phase bit rate", "bit/s", ge=10_000, le=8_000_000
     )
     dbc_file: str = param("", "frame layout (empty: config/elhs_bench.dbc)")
+    backend: str = param(
+        "daq",
+        "the valve: daq (VALVE_SETPOINT frames to the DAQ's analogue output) or canopen "
+        "(a CiA 408 valve: state machine 0x6040/0x6041, setpoint 0x6300 by RPDO + SYNC)",
+        choices=("daq", "canopen"),
+    )
     command_timeout_s: float = param(
         0.005,
         "real time: no fresh valid command for this long -> safe, fault latched",

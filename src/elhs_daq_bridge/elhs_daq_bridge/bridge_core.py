@@ -141,7 +141,8 @@ class BridgeCore:
 
     def fault(self, cause: str) -> list[Frame]:
         """Latch a fault (once per cause while latched): safe command at once."""
-        if cause not in self.faults:
+        kind = cause.split(" (", 1)[0]  # "valve heartbeat lost (59 ms)": one fault
+        if all(f.split(" (", 1)[0] != kind for f in self.faults):
             self.faults.append(cause)
             self._event(f"fault: {cause}")
         self.state = FAULT

@@ -40,6 +40,13 @@ from std_srvs.srv import Trigger
 from elhs_core.node_params import BridgeParams
 from elhs_core.plant import Measurement
 from elhs_daq_bridge.bridge_core import ARMED, BridgeCore, Frame, Sample
+from elhs_daq_bridge.cia408 import (
+    Cia408Config,
+    Cia408Master,
+    Cia408Output,
+    attach_network,
+    detach_network,
+)
 from elhs_daq_bridge.frames import Calibration, Codec
 from elhs_daq_bridge.udp_bus import open_bus
 from elhs_msgs.msg import BridgeStatus, CylinderState, ValveCommand
@@ -84,6 +91,8 @@ class BridgeNode(ElhsNode):
         self._state = CylinderState()
         self._status = BridgeStatus()
         self.bus: can.BusABC | None = None
+        self.cia: Cia408Output | None = None
+        self.network: Any = None
         self.notifier: can.Notifier | None = None
         self._next_reconnect = 0.0
         self._reopen = False
@@ -120,6 +129,8 @@ class BridgeNode(ElhsNode):
             self._next_reconnect = time.monotonic() + b.reconnect_period_s
             return
         self.notifier = can.Notifier(self.bus, [self._on_frame], timeout=0.1)
+        if self.bp.backend == "canopen":
+            self._open_canopen()
         with self.lock:
             if self.core.bus_state != "active":
                 self.core.reconnected()
@@ -127,7 +138,37 @@ class BridgeNode(ElhsNode):
         self._next_config = time.monotonic() + 1.0
         self._log_events()
 
+    def _open_canopen(self) -> None:
+        """The CiA 408 valve on the same bus, sharing its one notifier; configured at
+        bring-up (heartbeat consumer, RPDO deadline), left out of the active state."""
+        b = self.bp
+        deadline_ms = b.output_watchdog_ms
+        if self.mode == "lockstep":  # no wall-clock deadline while the loop waits
+            deadline_ms = max(deadline_ms, round(b.lockstep_timeout_s * 1000) + 100)
+        assert self.bus is not None
+        self.network = attach_network(self.bus, self.notifier)
+        master = Cia408Master(
+            self.network,
+            Cia408Config(
+                rated_voltage_v=self.cfg.params.plant.rated_voltage_v,
+                rpdo_timeout_ms=deadline_ms,
+                valve_consumer_ms=max(30, deadline_ms),
+                valve_heartbeat_timeout_ms=max(50, deadline_ms),
+                feedback_timeout_ms=deadline_ms,
+            ),
+        )
+        self.cia = Cia408Output(master, self.codec)
+        why = master.configure()
+        if why:
+            with self.lock:
+                self.core.fault(f"valve: {why}")
+
     def _close(self) -> None:
+        if self.cia is not None:
+            with contextlib.suppress(Exception):
+                self.cia.master.close()
+                detach_network(self.network, owned=False)
+            self.cia = None
         if self.notifier is not None:
             self.notifier.stop(timeout=1.0)
             self.notifier = None
@@ -140,6 +181,8 @@ class BridgeNode(ElhsNode):
         bus = self.bus
         if bus is None:
             return
+        if self.cia is not None:  # the valve's frames become RPDO + SYNC
+            frames = self.cia.route(frames, self.core.state == ARMED)
         for f in frames:
             try:
                 bus.send(can.Message(arbitration_id=f.frame_id, data=f.data, is_extended_id=False))
@@ -157,6 +200,8 @@ class BridgeNode(ElhsNode):
     # -- frames in (notifier thread) -------------------------------------------------------
     def _on_frame(self, msg: can.Message) -> None:
         now = time.monotonic()
+        if self.cia is not None and msg.arbitration_id not in self.codec.by_id:
+            return  # CANopen traffic: the canopen library's
         with self.lock:
             if msg.is_error_frame:
                 self._send(self.core.bus_error("error_frame"))
@@ -217,6 +262,15 @@ class BridgeNode(ElhsNode):
     def _on_arm(self, request: Any, response: Any) -> Any:
         with self.lock:
             ok, why, frames = self.core.arm(time.monotonic())
+        if ok and self.cia is not None:
+            # the valve's state machine over SDO: without the lock, since its answers
+            # come through the notifier thread, which takes the lock for sensor frames
+            refused = self.cia.arm()
+            if refused:
+                ok, why = False, f"valve: {refused}"
+                with self.lock:
+                    frames = self.core.fault(why)
+        with self.lock:
             self._send(frames)
         response.success = ok
         response.message = why
@@ -238,6 +292,10 @@ class BridgeNode(ElhsNode):
         return min(super().next_wake(now), 0.001)
 
     def poll(self, now: float) -> None:
+        if self.cia is not None:
+            for problem in self.cia.check(now):
+                with self.lock:
+                    self._send(self.core.fault(f"valve: {problem}"))
         if not self.core.accepting and self.bp.autostart and self.ready():
             with self.lock:
                 self.core.accepting = True

@@ -11,7 +11,11 @@ Measures, on this machine, with ``time.perf_counter_ns`` around each call:
   replaying a recorded closed-loop command; ``plant_kernel_compiled`` says
   whether numba compiled the kernel (``ELHS_JIT=0`` measures plain CPython);
 * ``offline_realtime_factor``: simulated seconds per wall second of the full
-  closed loop (sensors, estimator, controller, plant, recording), 10 s of eq. 37.
+  closed loop (sensors, estimator, controller, plant, recording), 10 s of eq. 37;
+* ``dask_speedup_2_vs_1``: the same batch of tuning runs (:func:`elhs_lab.tuning.run_cost`,
+  16 gain sets of gismc_ppc x 8 runs of the tuning cost) on a local dask cluster of 2
+  worker processes against 1 (cluster start-up excluded, one warm-up batch first),
+  with ``tuning_runs_per_s_1_worker`` / ``_2_workers``.
 
 The JSON file is merged: keys written by other benchmarks are kept. ``--markdown
 PATH`` also renders the merged file as Markdown (:mod:`elhs_lab.benchreport`; ``make
@@ -38,7 +42,13 @@ from elhs_core.runner import run_closed_loop
 from elhs_lab import benchreport
 from elhs_lab.revision import git_revision
 
-__all__ = ["bench_control_step", "bench_plant_step", "bench_realtime_factor", "main"]
+__all__ = [
+    "bench_control_step",
+    "bench_dask_speedup",
+    "bench_plant_step",
+    "bench_realtime_factor",
+    "main",
+]
 
 
 def _stats_us(ns: Sequence[int]) -> dict[str, float]:
@@ -102,6 +112,44 @@ def bench_realtime_factor(controller: str, preset: str, duration_s: float = 10.0
     return result.realtime_factor
 
 
+def bench_dask_speedup(gain_sets: int = 16) -> dict[str, float]:
+    """Tuning runs per second on 1 and on 2 local dask workers, and the speed-up."""
+    import numpy as np
+
+    from elhs_lab import tuning
+    from elhs_lab.parallel import engine
+
+    rng = np.random.default_rng(0)
+    names = tuning.TUNABLE["gismc_ppc"]
+    sets = [
+        {
+            n: float(np.exp(rng.uniform(np.log(tuning.BOUNDS[n][0]), np.log(tuning.BOUNDS[n][1]))))
+            for n in names
+        }
+        for _ in range(gain_sets)
+    ]
+    # random gain sets from the search space: some diverge early, as in the search
+    jobs = [j for g in sets for j in tuning._jobs("gismc_ppc", g, tuning.TUNING_SEED, 0.25)]
+    rate: dict[int, float] = {}
+    reference: list[float] | None = None
+    for workers in (1, 2):
+        with engine(workers=workers) as eng:
+            eng.map(tuning.run_cost, jobs[:4])  # warm-up: imports and the kernel's cache
+            start = time.perf_counter()
+            costs = eng.map(tuning.run_cost, jobs)
+            rate[workers] = len(jobs) / (time.perf_counter() - start)
+        if reference is None:
+            reference = costs
+        elif costs != reference:
+            raise RuntimeError("dask: 2 workers gave other costs than 1")
+    return {
+        "tuning_runs_per_s_1_worker": rate[1],
+        "tuning_runs_per_s_2_workers": rate[2],
+        "dask_speedup_2_vs_1": rate[2] / rate[1],
+        "tuning_runs_timed": float(len(jobs)),
+    }
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="elhs_lab.bench", description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="results/bench.json")
@@ -129,6 +177,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     rtf = {p: bench_realtime_factor("pid", p) for p in ("bench", "paper")}
     for p, v in rtf.items():
         print(f"  {p:<16} {v:6.1f}x real time")
+    print("bench: tuning runs on a local dask cluster, 2 workers against 1")
+    dask = bench_dask_speedup()
+    print(
+        f"  1 worker {dask['tuning_runs_per_s_1_worker']:6.2f} runs/s, 2 workers "
+        f"{dask['tuning_runs_per_s_2_workers']:6.2f} runs/s: x{dask['dask_speedup_2_vs_1']:.2f}"
+    )
+    results.update(dask)
     results.update(
         {
             "control_step_us_median": per_law[headline]["median"],

@@ -11,13 +11,13 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable, Mapping
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from elhs_core.runner import RunResult, run_closed_loop
+from elhs_lab import robustness
 from elhs_lab.experiments import (
     COMPARED,
     EXPERIMENTS,
@@ -25,29 +25,16 @@ from elhs_lab.experiments import (
     experiment_params,
     load_tuned_gains,
 )
+from elhs_lab.parallel import Engine, engine
 
 __all__ = [
     "ABLATIONS",
     "PAPER_TABLE_4",
-    "ROBUSTNESS_PLANTS",
     "render_results",
     "run_ablation",
     "run_comparison",
     "run_one",
-    "run_robustness",
 ]
-
-# The tuned gains on simulated cylinders that differ from the nominal model.
-ROBUSTNESS_PLANTS: dict[str, dict[str, Any]] = {
-    "nominal": {},
-    "valve gain -20 %": {"plant.valve_gain_scale": 0.8},
-    "valve gain +20 %": {"plant.valve_gain_scale": 1.2},
-    "bulk modulus -30 %": {"plant.bulk_modulus_scale": 0.7},
-    "mass x3": {"plant.mass_scale": 3.0},
-    "valve 40 Hz (model 60 Hz)": {"plant.spool_natural_frequency_hz": 40.0},
-    "valve 90 Hz (model 60 Hz)": {"plant.spool_natural_frequency_hz": 90.0},
-}
-ROBUSTNESS_EXPERIMENTS = ("sine", "square")
 
 # gismc_ppc with one of its changes undone at a time (tuned gains otherwise).
 ABLATIONS: dict[str, dict[str, Any]] = {
@@ -129,7 +116,7 @@ def _job(args: tuple[str, str, str, dict[str, Any] | None]) -> tuple[str, str, s
 
 def run_comparison(
     tuned: Mapping[str, Mapping[str, Any]],
-    workers: int = 2,
+    engine: Engine,
     progress: Callable[[str], None] | None = None,
 ) -> tuple[dict[str, dict[str, dict[str, Any]]], dict[str, Any]]:
     """Results per gain set ``{"tuned"|"paper": {experiment: {controller: metrics}}}``
@@ -144,44 +131,17 @@ def run_comparison(
         g: {e: {} for e in EXPERIMENTS} for g in ("tuned", "paper")
     }
     series: dict[str, Any] = {e: {} for e in EXPERIMENTS}
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        for i, (gain_set, experiment, controller, metrics, s) in enumerate(pool.map(_job, jobs)):
-            results[gain_set][experiment][controller] = metrics
-            if gain_set == "tuned":
-                series[experiment][controller] = s
-            if progress is not None:
-                mark = "diverged" if metrics["diverged"] else f"{metrics['rmse_mm']:.4f} mm"
-                progress(
-                    f"[{i + 1:2d}/{len(jobs)}] {gain_set:5s} {experiment:6s} {controller:16s} "
-                    f"RMSE {mark}"
-                )
+    for i, (gain_set, experiment, controller, metrics, s) in enumerate(engine.map(_job, jobs)):
+        results[gain_set][experiment][controller] = metrics
+        if gain_set == "tuned":
+            series[experiment][controller] = s
+        if progress is not None:
+            mark = "diverged" if metrics["diverged"] else f"{metrics['rmse_mm']:.4f} mm"
+            progress(
+                f"[{i + 1:2d}/{len(jobs)}] {gain_set:5s} {experiment:6s} {controller:16s} "
+                f"RMSE {mark}"
+            )
     return results, series
-
-
-def _robust_job(args: tuple[str, str, str, dict[str, Any] | None]) -> tuple[str, str, str, Any]:
-    plant, experiment, controller, overrides = args
-    result = run_closed_loop(
-        experiment_params(experiment, controller, overrides, ROBUSTNESS_PLANTS[plant])
-    )
-    return plant, experiment, controller, score(result)
-
-
-def run_robustness(
-    tuned: Mapping[str, Mapping[str, Any]], workers: int = 2
-) -> dict[str, dict[str, dict[str, Any]]]:
-    """``{plant: {experiment/controller: metrics}}`` with the tuned gains."""
-    controllers = [c for c in COMPARED if c != "gismc_ppc_paper"]
-    jobs = [
-        (plant, e, c, dict(tuned.get(c, {})))
-        for plant in ROBUSTNESS_PLANTS
-        for e in ROBUSTNESS_EXPERIMENTS
-        for c in controllers
-    ]
-    out: dict[str, dict[str, dict[str, Any]]] = {p: {} for p in ROBUSTNESS_PLANTS}
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        for plant, experiment, controller, metrics in pool.map(_robust_job, jobs):
-            out[plant][f"{experiment}/{controller}"] = metrics
-    return out
 
 
 def _ablation_job(args: tuple[str, str, dict[str, Any]]) -> tuple[str, str, Any]:
@@ -191,16 +151,59 @@ def _ablation_job(args: tuple[str, str, dict[str, Any]]) -> tuple[str, str, Any]
 
 
 def run_ablation(
-    tuned: Mapping[str, Mapping[str, Any]], workers: int = 2
+    tuned: Mapping[str, Mapping[str, Any]], engine: Engine
 ) -> dict[str, dict[str, dict[str, Any]]]:
     """``{variant: {experiment: metrics}}``: the measured effect of each change."""
     base = dict(tuned.get("gismc_ppc", {}))
     jobs = [(v, e, {**base, **o}) for v, o in ABLATIONS.items() for e in EXPERIMENTS]
     out: dict[str, dict[str, dict[str, Any]]] = {v: {} for v in ABLATIONS}
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        for variant, experiment, metrics in pool.map(_ablation_job, jobs):
-            out[variant][experiment] = metrics
+    for variant, experiment, metrics in engine.map(_ablation_job, jobs):
+        out[variant][experiment] = metrics
     return out
+
+
+NULL_REGION_OFF = {
+    "plant.valve_null": False,
+    "plant.dac_bits": 0,
+    "plant.io_latency_samples": 0,
+}
+
+
+def _null_job(args: tuple[str, str, dict[str, Any]]) -> tuple[str, str, Any]:
+    experiment, controller, overrides = args
+    result = run_closed_loop(experiment_params(experiment, controller, overrides, NULL_REGION_OFF))
+    return experiment, controller, score(result)
+
+
+def run_null_region_effect(
+    tuned: Mapping[str, Mapping[str, Any]], engine: Engine
+) -> dict[str, dict[str, dict[str, Any]]]:
+    """``{experiment: {controller: metrics}}`` of the tuned gains on the bench plant
+    without its null region, DAC and I/O latency (issue 9 section 4: their effect)."""
+    controllers = [c for c in COMPARED if c != "gismc_ppc_paper"]
+    jobs = [(e, c, dict(tuned.get(c, {}))) for e in EXPERIMENTS for c in controllers]
+    out: dict[str, dict[str, dict[str, Any]]] = {e: {} for e in EXPERIMENTS}
+    for experiment, controller, metrics in engine.map(_null_job, jobs):
+        out[experiment][controller] = metrics
+    return out
+
+
+def _null_table(
+    with_null: Mapping[str, Mapping[str, Any]], without: Mapping[str, Mapping[str, Any]]
+) -> list[str]:
+    controllers = [c for c in COMPARED if c != "gismc_ppc_paper"]
+    lines = [
+        "| experiment | " + " | ".join(controllers) + " |",
+        "|---|" + "---|" * len(controllers),
+    ]
+
+    def cell(m: Mapping[str, Any]) -> str:
+        return "div." if m["diverged"] else f"{m['rmse_mm']:.4f}"
+
+    for e, per in without.items():
+        cells = [f"{cell(per[c])} -> {cell(with_null[e][c])}" for c in controllers]
+        lines.append(f"| {e} | " + " | ".join(cells) + " |")
+    return lines
 
 
 def _ablation_table(ablation: Mapping[str, Mapping[str, Mapping[str, Any]]]) -> list[str]:
@@ -218,17 +221,29 @@ def _ablation_table(ablation: Mapping[str, Mapping[str, Mapping[str, Any]]]) -> 
     return lines
 
 
-def _robust_table(robust: Mapping[str, Mapping[str, Mapping[str, Any]]]) -> list[str]:
-    controllers = [c for c in COMPARED if c != "gismc_ppc_paper"]
-    head = [f"{e} {c}" for e in ROBUSTNESS_EXPERIMENTS for c in controllers]
-    lines = ["| plant | " + " | ".join(head) + " |", "|---|" + "---|" * len(head)]
-    for plant, per in robust.items():
-        cells = []
-        for e in ROBUSTNESS_EXPERIMENTS:
-            for c in controllers:
-                m = per[f"{e}/{c}"]
-                cells.append("div." if m["diverged"] else f"{m['rmse_mm']:.3f}")
-        lines.append(f"| {plant} | " + " | ".join(cells) + " |")
+def _tuning_table(tuning: Mapping[str, Any] | None) -> list[str]:
+    if not tuning:
+        return []
+    half = tuning["half_budget"]
+    lines = [
+        "",
+        f"### Convergence of the tuning (`results/tuning.json`, seed "
+        f"{next(iter(tuning['controllers'].values()))['seed']})",
+        "",
+        f"Best tuning cost (mm) after {half} and after {tuning['budget']} evaluations; "
+        "the tuning counts as converged when the second half gains at most 2 %.",
+        "",
+        f"| controller | published gains | best at {half} | best at {tuning['budget']} "
+        "| gain of the second half |",
+        "|---|---|---|---|---|",
+    ]
+    for c, r in tuning["controllers"].items():
+        lines.append(
+            f"| {c} | {r['published_gains_cost']:.4g} | {r['best_cost_at_half_budget']:.4f} "
+            f"| {r['best_cost']:.4f} | {r['improvement_pct']:.2f} % |"
+        )
+    verdict = "converged" if tuning["converged"] else "NOT converged (see docs/comparison.md)"
+    lines += ["", f"Tuning {verdict}.", "", "![tuning convergence](figures/tuning.png)"]
     return lines
 
 
@@ -273,8 +288,10 @@ def render_results(
     results: Mapping[str, Mapping[str, Mapping[str, Any]]],
     tuned: Mapping[str, Mapping[str, Any]],
     wall_s: float,
-    robust: Mapping[str, Mapping[str, Mapping[str, Any]]] | None = None,
+    robust: Mapping[str, Any] | None = None,
     ablation: Mapping[str, Mapping[str, Mapping[str, Any]]] | None = None,
+    tuning: Mapping[str, Any] | None = None,
+    null_off: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> str:
     out = [
         "# Comparison results",
@@ -296,11 +313,12 @@ def render_results(
         "the gains as printed.",
         "",
         *_table(results["tuned"]),
+        *_tuning_table(tuning),
         "",
         "## Table 2 gains (`results/compare_paper.json`)",
         "",
         "`gismc_ppc` has no Table 2 gains. It runs here with its documented defaults",
-        "(the starting point of its tuning).",
+        "(`config/bench.yaml`; the tuning does not start from them).",
         "",
         *_table(results["paper"]),
         "",
@@ -325,18 +343,34 @@ def render_results(
         "",
     ]
     for controller, gains in tuned.items():
-        shown = ", ".join(f"`{k}` = {v:.4g}" for k, v in gains.items())
+        shown = ", ".join(
+            f"`{k}` = {v:.4g}" if isinstance(v, float) else f"`{k}` = {v}" for k, v in gains.items()
+        )
         out.append(f"- {controller}: {shown}")
+    if null_off:
+        out += [
+            "",
+            "## The null region's effect (tuned gains, `results/null_region.json`)",
+            "",
+            "RMSE (mm) on the bench plant without its valve null region (overlap, threshold,",
+            "hysteresis, null bias), DAC and I/O latency -> with them (the tables above).",
+            "",
+            *_null_table(results["tuned"], null_off),
+        ]
     if robust:
         out += [
             "",
-            "## Robustness: the tuned gains on a cylinder unlike the model "
+            "## Robustness envelope: the tuned gains on a cylinder unlike the model "
             "(`results/robustness.json`)",
             "",
-            "The controllers keep their nominal model (Table 1, 60 Hz valve). The simulated",
-            "cylinder changes as the row says. The cells give RMSE in mm, or `div.`.",
+            "The controllers keep their nominal model (Table 1, 60 Hz valve) and their tuned",
+            "gains; the simulated bench cylinder changes along one axis at a time",
+            "(`elhs_lab/robustness.py`).",
             "",
-            *_robust_table(robust),
+            *robustness.render(robust),
+            "![robustness along each axis](figures/robustness_axes.png)",
+            "",
+            "![stability map, valve bandwidth x valve gain](figures/robustness_map.png)",
         ]
     if ablation:
         out += [
@@ -361,7 +395,7 @@ def main_compare(
     results_dir: Path,
     docs_dir: Path,
     tuned_file: Path = TUNED_GAINS_FILE,
-    workers: int = 2,
+    workers: int | None = None,
 ) -> dict[str, Any]:
     from elhs_lab.plot import plot_runs
 
@@ -369,25 +403,35 @@ def main_compare(
     if not tuned:
         print(f"compare: {tuned_file} not found: the tuned table uses the published gains")
     start = time.perf_counter()
-    results, series = run_comparison(tuned, workers=workers, progress=print)
-    print("compare: robustness of the tuned gains on mismatched plants")
-    robust = run_robustness(tuned, workers=workers)
-    print("compare: gismc_ppc with each of its changes undone")
-    ablation = run_ablation(tuned, workers=workers)
+    with engine(workers) as eng:
+        print(f"compare: {eng.description}")
+        results, series = run_comparison(tuned, eng, progress=print)
+        print("compare: robustness envelope of the tuned gains")
+        robust = robustness.run_envelope(tuned, eng)
+        print("compare: gismc_ppc with each of its changes undone")
+        ablation = run_ablation(tuned, eng)
+        print("compare: the tuned gains without the null region, DAC and latency")
+        null_off = run_null_region_effect(tuned, eng)
     wall = time.perf_counter() - start
     results_dir.mkdir(parents=True, exist_ok=True)
     (results_dir / "compare.json").write_text(json.dumps(results["tuned"], indent=2) + "\n")
     (results_dir / "compare_paper.json").write_text(json.dumps(results["paper"], indent=2) + "\n")
     (results_dir / "robustness.json").write_text(json.dumps(robust, indent=2) + "\n")
     (results_dir / "ablation.json").write_text(json.dumps(ablation, indent=2) + "\n")
+    (results_dir / "null_region.json").write_text(json.dumps(null_off, indent=2) + "\n")
     figures = docs_dir / "figures"
     figures.mkdir(parents=True, exist_ok=True)
+    robustness.plot_envelope(robust, figures)
     for experiment, runs in series.items():
         plot_runs(
             [(c, runs[c]) for c in COMPARED],
             figures / f"compare_{experiment}.png",
             f"{experiment}: bench plant, tuned gains",
         )
-    (docs_dir / "results.md").write_text(render_results(results, tuned, wall, robust, ablation))
+    tuning_file = results_dir / "tuning.json"
+    tuning = json.loads(tuning_file.read_text()) if tuning_file.exists() else None
+    (docs_dir / "results.md").write_text(
+        render_results(results, tuned, wall, robust, ablation, tuning, null_off)
+    )
     print(f"compare: wrote {results_dir}/compare.json, compare_paper.json, {docs_dir}/results.md")
     return results

@@ -13,6 +13,7 @@ from elhs_core.valve_side import SAFE_COMMAND_V
 __all__ = [
     "FLAG_FAULT",
     "FLAG_INVALID_STATE",
+    "FLAG_MODEL_MISMATCH",
     "FLAG_PPF_BOUNDARY",
     "FLAG_PPF_RESTART",
     "FLAG_SAFE_COMMAND",
@@ -36,6 +37,9 @@ FLAG_SAFE_COMMAND = 32
 # The law restarted its funnel this step (issue 9 section 2); elhs_msgs/ControllerStatus
 # is to carry the same bit as FLAG_PPF_RESTART=64.
 FLAG_PPF_RESTART = 64
+# The law's observer innovation says its plant model is off (issue 9 section 3):
+# elhs_msgs/ControllerStatus is to carry FLAG_MODEL_MISMATCH=128.
+FLAG_MODEL_MISMATCH = 128
 
 
 class LawInputs(NamedTuple):
@@ -61,6 +65,7 @@ class LawOutput(NamedTuple):
     sliding_variable: float = math.nan
     ppf_hit: bool = False
     ppf_restart: bool = False  # the law restarted the funnel this step
+    model_mismatch: bool = False  # the law's innovation check says its model is off
 
 
 class ControlLaw(Protocol):
@@ -179,6 +184,8 @@ class Controller:
             flags |= FLAG_SATURATED
         if out.ppf_hit:
             flags |= FLAG_PPF_BOUNDARY
+        if out.model_mismatch:
+            flags |= FLAG_MODEL_MISMATCH
         if out.ppf_restart:
             flags |= FLAG_PPF_RESTART
             upper, lower = self.ppf.bounds(t_s)  # report the funnel the law now uses

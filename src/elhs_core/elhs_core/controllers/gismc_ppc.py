@@ -88,6 +88,17 @@ class GismcGains:
     valve_damping: float = param(0.7, "damping ratio of that valve model", gt=0, runtime=True)
     preview: bool = param(True, "reference preview over the valve's lag", runtime=True)
     observer_valve_model: bool = param(True, "the observer carries the valve model", runtime=True)
+    innovation_window_s: float = param(
+        1.0, "time constant of the innovation statistics", "s", gt=0, runtime=True
+    )
+    innovation_correlation_limit: float = param(
+        0.4,
+        "excess lag-1 correlation of the innovation (over white noise's) that reports "
+        "the model off",
+        gt=0,
+        lt=1,
+        runtime=True,
+    )
     funnel_restart: bool = param(
         True, "restart the funnel from the current error when the error reaches it", runtime=True
     )
@@ -126,6 +137,8 @@ class GismcLaw:
         self._b0 = model.valve_gain_m3_s_v_sqrt_pa / model.area_m2
         self._ps = model.supply_pressure_pa
         self._arg_min = 0.01 * model.supply_pressure_pa
+        self._a_innov = min(1.0, dt_s / gains.innovation_window_s)
+        self.innovation_correlation_white = _white_innovation_correlation(self._l1, self._l2, dt_s)
         self.reset()
 
     def reset(self) -> None:
@@ -137,6 +150,10 @@ class GismcLaw:
         self.z1_integral = 0.0
         self.p0: float | None = None
         self.t0 = 0.0
+        self.innovation_ms = 0.0  # running mean square of the observer's innovation, m^2
+        self.innovation_lag1 = 0.0  # running mean of innovation_k * innovation_k-1, m^2
+        self._innovation_prev = 0.0
+        self._innovation_count = 0
 
     def b(self, u: float, load_pressure_pa: float) -> float:
         """Flow gain b(P_L, u) = k_t sqrt(P_s - sign(u) P_L) / A, m/s per V."""
@@ -157,6 +174,11 @@ class GismcLaw:
             innovation = y - x_pred
             self.x_hat = x_pred + self._l1 * innovation
             self.d_hat += self._l2 * innovation
+            a = self._a_innov
+            self.innovation_ms += a * (innovation * innovation - self.innovation_ms)
+            self.innovation_lag1 += a * (innovation * self._innovation_prev - self.innovation_lag1)
+            self._innovation_prev = innovation
+            self._innovation_count += 1
         e = y - x.r
         restarted = g.funnel_restart and self._restart_if_reached(x.t_s, e, ppf)
         rho = ppf.rho(x.t_s)
@@ -180,7 +202,38 @@ class GismcLaw:
         )
         u = v_cmd / self.b(v_cmd, pl)
         self.z1_integral += tr.z1 * dt
-        return LawOutput(u, tr.z1, s, tr.at_boundary, restarted)
+        return LawOutput(u, tr.z1, s, tr.at_boundary, restarted, self.model_mismatch)
+
+    @property
+    def innovation_rms_m(self) -> float:
+        """RMS of the observer's one-step prediction error y - x_pred (m), over about
+        ``innovation_window_s``: a node can report it (diagnostics)."""
+        return math.sqrt(self.innovation_ms)
+
+    @property
+    def innovation_correlation(self) -> float:
+        """Lag-1 correlation of the innovation over about ``innovation_window_s``."""
+        return self.innovation_lag1 / self.innovation_ms if self.innovation_ms > 0.0 else 0.0
+
+    @property
+    def innovation_excess(self) -> float:
+        """The innovation's lag-1 correlation minus what white sensor noise alone gives
+        through this observer (``innovation_correlation_white``)."""
+        return self.innovation_correlation - self.innovation_correlation_white
+
+    @property
+    def model_mismatch(self) -> bool:
+        """The innovation check (issue 9 section 3). With a right model the one-step
+        prediction error y - x_pred is the sensor's noise seen through the observer,
+        whose lag-1 correlation follows from the observer's gains alone
+        (``innovation_correlation_white``: -0.08 at 120 rad/s, -0.45 at 1000 rad/s);
+        more noise does not change it. A valve slower than the model, or a flow gain
+        far off, adds a predictable, correlated part. The model is reported off when
+        the correlation exceeds the white-noise value by
+        ``innovation_correlation_limit``, after one window. Measured in
+        docs/comparison.md."""
+        warm = self._innovation_count * self.dt_s >= self.gains.innovation_window_s
+        return warm and self.innovation_excess > self.gains.innovation_correlation_limit
 
     def _restart_if_reached(self, t_s: float, e: float, ppf: PrescribedPerformance) -> bool:
         """Restart the funnel when e / rho reaches ``restart_threshold`` of its bound.
@@ -214,3 +267,20 @@ class GismcLaw:
         self.spool_rate = a10 * s0 + a11 * self.spool_rate + b1 * command_v
         self.spool = s1
         self._spool_mean = 0.5 * (s0 + s1) if self.gains.observer_valve_model else command_v
+
+
+def _white_innovation_correlation(l1: float, l2: float, dt: float, n: int = 4000) -> float:
+    """Lag-1 autocorrelation of the observer's innovation when the model is exact and
+    the measurement noise white: the impulse response of the innovation to the noise
+    (prediction error p = e + dt delta, innovation = p + v, e <- p - l1 nu,
+    delta <- delta - l2 nu), correlated with itself one sample later."""
+    e = delta = 0.0
+    prev = num = den = 0.0
+    for k in range(n):
+        nu = e + dt * delta + (1.0 if k == 0 else 0.0)
+        num += nu * prev
+        den += nu * nu
+        prev = nu
+        e = e + dt * delta - l1 * nu
+        delta -= l2 * nu
+    return num / den
