@@ -117,6 +117,8 @@
         valve_damping: 0.7
         preview: true
         observer_valve_model: true
+        innovation_window_s: 1.0
+        innovation_correlation_limit: 0.4
         funnel_restart: true
         restart_threshold: 0.9
         restart_fill: 0.5
