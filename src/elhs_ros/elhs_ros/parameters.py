@@ -19,9 +19,11 @@ and declared again with its typed descriptor and the validated value (an integer
 given for a float becomes a float, as in the core). Parameters of sections this node
 does not use (``/**`` gives every node every parameter) are checked and dropped.
 
-Runtime changes (set_parameters) are validated by the same schema in the
-``on_set_parameters`` callback and refused with that message as the reason; the node
-keeps running.
+Runtime changes (set_parameters): rclpy first applies the descriptor (type,
+read-only, range; its reason names the parameter, the range and the value), then the
+``on_set_parameters`` callback validates the change with the core schema (choices,
+relations between fields, the controller's switch rule) and refuses with the core's
+one-line message; either way the node keeps running.
 """
 
 from __future__ import annotations
