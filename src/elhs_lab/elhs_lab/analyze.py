@@ -214,6 +214,12 @@ def load_run(path: Path) -> Run:
             "flags",
         ):
             s["status." + k] = _take(status.col(k), i)
+        # every status of a sample (stale-state repeats too), for the fault intervals
+        pos = np.searchsorted(grid, status.col("state_seq").astype(np.int64))
+        ok = (pos < grid.size) & (grid[np.clip(pos, 0, grid.size - 1)] == status.col("state_seq"))
+        every = np.zeros(grid.size, dtype=np.int64)
+        np.bitwise_or.at(every, pos[ok], status.col("flags").astype(np.int64)[ok])
+        s["status.flags_any"] = every.astype(np.float64)
     if state is not None:
         i = _index(state.col("seq"), grid)
         for k in ("position_m", "p1_pa", "p2_pa", "supply_pressure_pa", "valve_command_v", "flags"):
@@ -476,6 +482,7 @@ def analyze_run(run: Run) -> dict[str, Any]:
     res["saturated"] = _intervals(t, sat, sflags, {FLAG_SATURATED: "saturated"})
     res["observer_error"] = _observer(s)
     stflags = _flags(s.get("state.flags"), t.size)
+    anyflags = _flags(s.get("status.flags_any", s.get("status.flags")), t.size)
     state_mask = sum(STATE_EVENTS)
     status_mask = sum(STATUS_EVENTS)
     res["faults"] = {
@@ -483,7 +490,7 @@ def analyze_run(run: Run) -> dict[str, Any]:
             t, (stflags & state_mask) != 0, stflags, STATE_EVENTS
         ),
         "controller (status flags)": _intervals(
-            t, (sflags & status_mask) != 0, sflags, STATUS_EVENTS
+            t, (anyflags & status_mask) != 0, anyflags, STATUS_EVENTS
         ),
     }
     res["loop"] = _loop(run) if not run.simulated else {}

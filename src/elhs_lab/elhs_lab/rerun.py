@@ -71,13 +71,17 @@ def open_loop(run: Run, params: SuiteParams) -> OpenLoop:
     cols = {k: state.col(k) for k in ("seq", "position_m", "p1_pa", "p2_pa", "flags")}
     supply = state.col("supply_pressure_pa")
     valve = state.col("valve_command_v")
-    events: list[tuple[int, int, int]] = [(int(t), 0, i) for i, t in enumerate(state.log_ns)]
+    # states in the order received; the controller's stale-state commands (real time)
+    # after the state they repeat, before the next one
+    events: list[tuple[int, int, int]] = [(i, 0, i) for i in range(state.count)]
     status = run.streams.get("status")
     if status is not None and run.mode == "realtime":
-        # the controller's stale-state watchdog ran between states: replay it in place
         sf = status.col("flags").astype(np.int64)
+        first = {int(q): i for i, q in reversed(list(enumerate(cols["seq"].tolist())))}
         for j in np.flatnonzero(sf & FLAG_STALE_STATE).tolist():
-            events.append((int(status.log_ns[j]), 1, j))
+            at = first.get(int(status.col("state_seq")[j]))
+            if at is not None:
+                events.append((at, 1, j))
     events.sort()
     seqs: list[int] = []
     cmds: list[float] = []
