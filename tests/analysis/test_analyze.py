@@ -238,6 +238,7 @@ def test_report_screenshot_shows_the_figures(report: tuple[Path, str], tmp_path:
         [BROWSER, "--headless", "--no-sandbox", "--disable-gpu",
          "--disable-background-networking", "--disable-component-update", "--no-first-run",
          "--disable-sync", "--disable-extensions", "--hide-scrollbars",
+         "--proxy-server=http://127.0.0.1:9",  # should anything try the network: loopback
          f"--user-data-dir={tmp_path / 'profile'}", "--window-size=1200,2600",
          f"--screenshot={shot}", (out / "report.html").as_uri()],
         capture_output=True, text=True, timeout=120,
