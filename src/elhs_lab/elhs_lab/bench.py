@@ -14,7 +14,8 @@ Measures, on this machine, with ``time.perf_counter_ns`` around each call:
   closed loop (sensors, estimator, controller, plant, recording), 10 s of eq. 37;
 * ``dask_speedup_2_vs_1``: the same batch of tuning runs (:func:`elhs_lab.tuning.run_cost`,
   16 gain sets of gismc_ppc x 8 runs of the tuning cost) on a local dask cluster of 2
-  worker processes against 1 (cluster start-up excluded, one warm-up batch first),
+  worker processes against 1 (cluster start-up excluded, after a warm-up batch, the
+  faster of two timed batches),
   with ``tuning_runs_per_s_1_worker`` / ``_2_workers``.
 
 The JSON file is merged: keys written by other benchmarks are kept. ``--markdown
@@ -134,10 +135,13 @@ def bench_dask_speedup(gain_sets: int = 16) -> dict[str, float]:
     reference: list[float] | None = None
     for workers in (1, 2):
         with engine(workers=workers) as eng:
-            eng.map(tuning.run_cost, jobs[:4])  # warm-up: imports and the kernel's cache
-            start = time.perf_counter()
-            costs = eng.map(tuning.run_cost, jobs)
-            rate[workers] = len(jobs) / (time.perf_counter() - start)
+            eng.map(tuning.run_cost, jobs[: 8 * workers])  # warm-up: imports, kernel cache
+            best = float("inf")
+            for _ in range(2):  # the faster of two batches: less of the machine's noise
+                start = time.perf_counter()
+                costs = eng.map(tuning.run_cost, jobs)
+                best = min(best, time.perf_counter() - start)
+            rate[workers] = len(jobs) / best
         if reference is None:
             reference = costs
         elif costs != reference:
