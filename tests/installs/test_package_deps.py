@@ -36,6 +36,7 @@ THIRD_PARTY = {
     "can": ("python3-can", "python-can"),
     "cantools": ("python3-cantools", "cantools"),
     "can_remote": ("python3-can-remote-pip", "python-can-remote"),
+    "canopen": ("python3-canopen-pip", "canopen"),
     "dask": ("python3-dask", "dask"),
     "distributed": ("python3-distributed", "distributed"),
 }

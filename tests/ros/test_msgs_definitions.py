@@ -110,6 +110,8 @@ CONSTANTS: dict[str, dict[str, int]] = {
         "FLAG_STALE_STATE": 8,
         "FLAG_INVALID_STATE": 16,
         "FLAG_SAFE_COMMAND": 32,
+        "FLAG_PPF_RESTART": 64,
+        "FLAG_MODEL_MISMATCH": 128,
     },
     "PlantGroundTruth": {},
 }
@@ -180,15 +182,22 @@ def test_core_flag_bits_match_the_messages() -> None:
     from elhs_core.plant import FLAG_END_STOP
     from elhs_msgs.msg import ControllerStatus, CylinderState
 
-    for name in (
-        "FAULT",
-        "SATURATED",
-        "PPF_BOUNDARY",
-        "STALE_STATE",
-        "INVALID_STATE",
-        "SAFE_COMMAND",
-    ):
-        assert getattr(base, "FLAG_" + name) == getattr(ControllerStatus, "FLAG_" + name)
+    names = [n for n in base.__all__ if n.startswith("FLAG_")]
+    assert len(names) == 8
+    for name in names:  # every status bit of the core, under the same name in the .msg
+        assert getattr(base, name) == getattr(ControllerStatus, name), name
     assert FLAG_END_STOP == CylinderState.FLAG_END_STOP
+    from elhs_core import flags
+
+    for name in [n for n in flags.__all__ if n.startswith("FLAG_")]:
+        assert getattr(flags, name) == getattr(CylinderState, name), name
+    from elhs_daq_bridge import bridge_core
+    from elhs_msgs.msg import BridgeStatus
+
+    assert (bridge_core.DISARMED, bridge_core.ARMED, bridge_core.FAULT) == (
+        BridgeStatus.STATE_DISARMED,
+        BridgeStatus.STATE_ARMED,
+        BridgeStatus.STATE_FAULT,
+    )
     for name in ("SAFE_COMMAND_ACTIVE", "COMMAND_INVALID", "COMMAND_TIMEOUT", "COMMAND_REFUSED"):
         assert getattr(valve_side, "FLAG_" + name) == getattr(CylinderState, "FLAG_" + name)

@@ -9,6 +9,8 @@ uint32 FLAG_PPF_BOUNDARY=4     # error_m reached a prescribed performance bound
 uint32 FLAG_STALE_STATE=8      # the CylinderState used was older than allowed
 uint32 FLAG_INVALID_STATE=16   # the CylinderState used had invalid fields
 uint32 FLAG_SAFE_COMMAND=32    # command_v is the safe command
+uint32 FLAG_PPF_RESTART=64     # gismc_ppc restarted its funnel from the current error
+uint32 FLAG_MODEL_MISMATCH=128 # gismc_ppc's observer innovation says its model is off
 
 std_msgs/Header header                # stamp: time the step was computed
 uint64 state_seq                      # seq of the CylinderState used (-)
