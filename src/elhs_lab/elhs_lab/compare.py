@@ -433,5 +433,43 @@ def main_compare(
     (docs_dir / "results.md").write_text(
         render_results(results, tuned, wall, robust, ablation, tuning, null_off)
     )
+    readme = docs_dir.parent / "README.md"
+    if readme.exists():
+        readme.write_text(with_headline(readme.read_text(), headline(results["tuned"])))
     print(f"compare: wrote {results_dir}/compare.json, compare_paper.json, {docs_dir}/results.md")
     return results
+
+
+HEADLINE_BEGIN = "<!-- make compare: headline -->"
+HEADLINE_END = "<!-- end of the headline -->"
+
+
+def headline(tuned: Mapping[str, Mapping[str, Mapping[str, Any]]]) -> str:
+    """The measured gap, one sentence per experiment: gismc_ppc against the best tuned
+    baseline (lowest RMSE among pid, pidff, asmc, bceso), both on the bench plant."""
+    lines = []
+    for experiment, runs in tuned.items():
+        ours = runs["gismc_ppc"]
+        baselines = {c: m for c, m in runs.items() if c in ("pid", "pidff", "asmc", "bceso")}
+        finite = {c: m for c, m in baselines.items() if not m.get("diverged")}
+        if not finite:
+            continue
+        best = min(finite, key=lambda c: float(finite[c]["rmse_mm"]))
+        b = finite[best]
+        ratio = float(b["rmse_mm"]) / float(ours["rmse_mm"])
+        lines.append(
+            f"- {experiment}: gismc_ppc {1e3 * float(ours['rmse_mm']):.1f} um RMSE / "
+            f"{1e3 * float(ours['max_abs_error_mm']):.0f} um max against {best} "
+            f"{1e3 * float(b['rmse_mm']):.1f} / {1e3 * float(b['max_abs_error_mm']):.0f} um "
+            f"({ratio:.1f}x in RMSE)" + ("" if not ours.get("diverged") else "; gismc_ppc diverged")
+        )
+    return "\n".join(lines)
+
+
+def with_headline(readme: str, text: str) -> str:
+    """``readme`` with the text between the headline markers replaced (kept if absent)."""
+    if HEADLINE_BEGIN not in readme or HEADLINE_END not in readme:
+        return readme
+    head, rest = readme.split(HEADLINE_BEGIN, 1)
+    _, tail = rest.split(HEADLINE_END, 1)
+    return f"{head}{HEADLINE_BEGIN}\n{text}\n{HEADLINE_END}{tail}"
