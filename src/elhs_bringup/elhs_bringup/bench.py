@@ -59,8 +59,10 @@ def _run(
     rt: int,
     controller: str,
     plant: str = "sim",
+    node_set: Sequence[str] = (),
 ) -> dict[str, Any]:
     argv = [
+        *[a for item in node_set for a in ("--node-set", item)],
         "--plant",
         plant,
         "--controller",
@@ -106,12 +108,16 @@ def bench_suite(
 def bench_can(out: Path, duration: float, rt: int, controller: str) -> dict[str, Any]:
     """The real-time loop closed over CAN (bridge + emulator behind python-can-remote on
     127.0.0.1, EDO and controller composed): the ``can_*`` and ``bridge_*`` keys."""
-    s = _run(out, "realtime", duration, True, rt, controller, plant="can")
+    # the bridge's watchdogs at plant_sim's 50 ms (not the bench default of 5 ms): this
+    # shared 2-core machine stalls for milliseconds, which would latch a fault at once
+    timeouts = ("bridge.command_timeout_s=0.05", "bridge.sensor_timeout_s=0.05")
+    s = _run(out, "realtime", duration, True, rt, controller, plant="can", node_set=timeouts)
     result: dict[str, Any] = {
         "can_exit_status": s.get("exit_status"),
         "can_exit_reasons": s.get("exit_reasons"),
         "can_cpu_percent_per_process": s.get("cpu_percent"),
         "can_rmse_mm": (s.get("metrics") or {}).get("rmse_mm"),
+        "can_bridge_timeouts": list(timeouts),
     }
     stats_path = Path(str(s.get("bag", ""))) / "stats" / "daq_bridge.json"
     if not stats_path.exists():

@@ -54,6 +54,7 @@ from elhs_daq_bridge.frames import (
 __all__ = ["ARMED", "DISARMED", "FAULT", "BridgeCore", "Frame", "Sample"]
 
 DISARMED, ARMED, FAULT = 0, 1, 2  # the same values as elhs_msgs/BridgeStatus.STATE_*
+ARM_COMMAND_TIMEOUT_S = 1.0  # armed, and no command at all for this long: a fault
 _SEQ_MOD = 1 << 16
 
 
@@ -128,6 +129,7 @@ class BridgeCore:
         self._last_command_t = -math.inf
         self._held: tuple[float, int] | None = None  # the last command while not armed
         self._ever_armed = False
+        self._commanded = False  # a command was taken since the last arm
         self.accepting = True
         self._unpublished: dict[str, dict[str, float]] = {}
         self._last_received: Sample | None = None  # before accepting: for the arm check
@@ -159,6 +161,7 @@ class BridgeCore:
         self._ever_armed = True
         self.valve = ValveSide(self.rated_voltage_v, self.valve.command_timeout_s, self.seq_window)
         self._last_command_t = now
+        self._commanded = False
         self._sent_v, self._sent_t = SAFE_COMMAND_V, now  # the slew limit starts from safe
         if self._last_sample is not None:
             self.valve.published(self._last_sample.seq)
@@ -327,6 +330,7 @@ class BridgeCore:
         if not taken:
             return []
         self._last_command_t = now
+        self._commanded = True
         if self.lockstep and self.valve.held_seq() != self._current_seq():
             return []
         return self._apply(self.valve.step(now), now)
@@ -404,7 +408,12 @@ class BridgeCore:
             self._finish()  # the last sample's command never came: end safely anyway
             return self._safe_frames(now)
         cmd_limit = b.lockstep_timeout_s if self.lockstep else b.command_timeout_s
-        if now - self._last_command_t > cmd_limit:
+        if not self._commanded:
+            # nothing drives the valve until the first command after arming (its output
+            # is still the safe one), so the watchdog starts with that command
+            if now - self._last_command_t > max(ARM_COMMAND_TIMEOUT_S, cmd_limit):
+                return self.fault("no command within 1 s of arming")
+        elif now - self._last_command_t > cmd_limit:
             silent_ms = (now - self._last_command_t) * 1e3
             return self.fault(f"command watchdog: no valid command for {silent_ms:.1f} ms")
         sensor_limit = b.lockstep_timeout_s if self.lockstep else b.sensor_timeout_s

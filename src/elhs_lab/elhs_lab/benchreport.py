@@ -77,6 +77,35 @@ SUITE_ROWS: list[Row] = [
      "", _num(2)),
 ]  # fmt: skip
 
+CAN_ROWS: list[Row] = [
+    ("can_loop_rate_hz", "samples per wall second", "Hz", RATE),
+    ("can_fresh_command_ratio", "valve frames computed from the latest sample", "", RATIO),
+    ("can_state_to_command_latency_us_p50", "state k published -> command k received, p50",
+     "us", US),
+    ("can_state_to_command_latency_us_p99", "state k published -> command k received, p99",
+     "us", US),
+    ("bridge_frame_to_state_us_p50", "last sensor frame received -> state published, p50",
+     "us", US),
+    ("bridge_frame_to_state_us_p99", "last sensor frame received -> state published, p99",
+     "us", US),
+    ("bridge_command_to_frame_us_p50", "command received -> valve frame sent, p50", "us", US),
+    ("bridge_command_to_frame_us_p99", "command received -> valve frame sent, p99", "us", US),
+    ("can_exit_status", "exit status of the run", "", str),
+    ("can_exit_reasons", "why", "", str),
+    ("can_cpu_percent_per_process", "CPU while stepping (100 = one core)", "%", _cpu),
+    ("can_rmse_mm", "RMSE", "mm", MM),
+]  # fmt: skip
+
+OTHER_ROWS: list[Row] = [
+    ("cpu_percent_total", "node suite CPU in total, real time (100 = one core)", "%", _num(1)),
+    ("analyze_60s_run_s", "analysing a 60 s run, figures and report included", "s", _num(2)),
+    ("play_state_rate_hz", "play at 1x: achieved state rate", "Hz", RATE),
+    ("play_state_period_jitter_us_std", "play at 1x: state period jitter (std)", "us", US),
+    ("dask_speedup_2_vs_1", "tuning evaluations, 2 dask workers against 1", "x", _num(2)),
+    ("tuning_runs_per_s_1_worker", "tuning runs per second, 1 worker", "1/s", _num(1)),
+    ("tuning_runs_per_s_2_workers", "tuning runs per second, 2 workers", "1/s", _num(1)),
+]  # fmt: skip
+
 VARIANT_COLUMNS: list[Row] = [
     ("state_to_command_latency_us_p50", "latency p50", "us", US),
     ("state_to_command_latency_us_p99", "latency p99", "us", US),
@@ -130,6 +159,17 @@ def render(results: Mapping[str, Any]) -> str:
         lines += [f"Configuration: {_context(cfg)}.", ""]
     suite = _table(results, SUITE_ROWS)
     lines += suite or ["Not measured yet: run `make bench`."]
+    can = _table(results, CAN_ROWS)
+    if can:
+        lines += [
+            "",
+            "## The loop over CAN (`--plant can`: bridge + bench emulator, UDP on 127.0.0.1)",
+            "",
+            *can,
+        ]
+    other = _table(results, OTHER_ROWS)
+    if other:
+        lines += ["", "## Tools and totals", "", *other]
     variants = results.get("suite_variants")
     if isinstance(variants, Mapping) and variants:
         lines += [
