@@ -22,7 +22,14 @@ from elhs_core.trajectories import make_trajectory
 __all__ = ["make_controller", "make_estimator", "make_law", "make_plant"]
 
 
-def make_plant(params: SuiteParams) -> Plant:
+def make_plant(params: SuiteParams, warm: bool = False) -> Plant:
+    """The plant of ``params``; ``warm``: its compiled kernel loaded first (a throwaway
+    plant stepped once), so that a real-time loop's first period is not a 50 ms one."""
+    if warm:
+        first = Plant(params.model, params.plant, params.loop.period_s)
+        first.measure()
+        first.truth()
+        first.step(0.0)
     return Plant(params.model, params.plant, params.loop.period_s)
 
 

@@ -106,12 +106,7 @@ class Emulator:
     ) -> None:
         self.bus = bus
         plant_params = dataclasses.replace(params.plant, adc_bits=0)  # the DBC quantises
-        emulated = dataclasses.replace(params, plant=plant_params)
-        warm = make_plant(emulated)  # load the compiled kernel now, not in the first period
-        warm.measure()
-        warm.truth()
-        warm.step(0.0)
-        self.plant = make_plant(emulated)
+        self.plant = make_plant(dataclasses.replace(params, plant=plant_params), warm=True)
         self.dt_s = params.loop.period_s
         self.rated_v = params.plant.rated_voltage_v
         self.supply_pa = params.model.supply_pressure_pa  # a constant supply, measured

@@ -62,11 +62,7 @@ class PlantSimNode(ElhsNode):
         super().__init__("plant_sim", ("loop", "model", "plant"), (), (PlantSimParams,))
         p = self.cfg.params
         ps: PlantSimParams = self.cfg.section(PlantSimParams)
-        warm = make_plant(p)  # load the compiled kernel now, not in the first period
-        warm.measure()
-        warm.truth()
-        warm.step(0.0)
-        self.plant = make_plant(p)
+        self.plant = make_plant(p, warm=True)
         self.dt_s = p.loop.period_s
         self.period_ns = round(1e9 / p.loop.rate_hz)
         self.n_steps = ps.steps if ps.steps > 0 else round(p.loop.duration_s * p.loop.rate_hz)
