@@ -287,3 +287,43 @@ def test_the_daq_output_watchdog_makes_the_valve_safe_when_the_bridge_goes_silen
     assert max(applied) == pytest.approx(2.0, abs=0.01)
     assert all(u == 0.0 for t, u in zip(t_of, applied, strict=True) if t > last_fed)
     assert first_safe - last_fed <= 0.020 + 0.002 + 0.005  # watchdog + 2 periods + jitter
+
+
+def test_lockstep_loop_survives_dropped_and_corrupted_sensor_frames(
+    rig: dict[str, Any],
+) -> None:
+    """The emulator drops 5 % and corrupts 5 % of its frames: the bridge refuses the bad
+    ones by reason, the lockstep hold repeats a sample until it is complete, and the loop
+    runs every sample with the commands the controller gave (nothing invalid applied)."""
+    bus = rig["bus"]
+    core = make_core(lockstep=True)
+    emu = start_emulator(rig, lockstep=True, steps=300, drop=0.05, corrupt=0.05, seed=4)
+
+    def send(frames: list[Frame]) -> None:
+        for f in frames:
+            bus.send(can.Message(arbitration_id=f.frame_id, data=f.data, is_extended_id=False))
+
+    send([core.config_frame()])
+    commanded: dict[int, float] = {}
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and emu.k < 300:
+        msg = bus.recv(0.05)
+        if msg is None:
+            continue
+        now = time.monotonic()
+        for s in core.on_frame(msg.arbitration_id, bytes(msg.data), now):
+            assert s.flags == 0 or s.seq == 0, s  # a published sample is complete and valid
+            if core.state != ARMED:
+                assert core.arm(now)[0]
+            u = 0.2 * math.sin(0.05 * s.seq)
+            commanded[s.seq] = u
+            send(core.on_command(u, s.seq, now, True))
+    assert emu.k == 300, f"stepped {emu.k} of 300"
+    c = core.checker.counters
+    assert emu.counters["corrupted"] > 10 and emu.counters["dropped"] > 10
+    assert c["bad_crc"] == emu.counters["corrupted"]  # CRC-8 catches every single-bit flip
+    assert c["counter_jump"] > 0  # the frame after a lost or refused one is not used either
+    # what the valve got, sample by sample, is what was commanded for that sample
+    applied = {int(k): u for (k, u, _, _) in emu.log}
+    for k in range(300):
+        assert applied[k] == pytest.approx(commanded[k], abs=0.5 * 10 / 32767), k
