@@ -327,3 +327,52 @@ def test_lockstep_loop_survives_dropped_and_corrupted_sensor_frames(
     applied = {int(k): u for (k, u, _, _) in emu.log}
     for k in range(300):
         assert applied[k] == pytest.approx(commanded[k], abs=0.5 * 10 / 32767), k
+
+
+@pytest.mark.parametrize("fault", ["silent_sensor", "bus_off"])
+def test_a_silent_sensor_or_a_bus_off_trips_the_sensor_watchdog_within_its_timeout(
+    rig: dict[str, Any], fault: str
+) -> None:
+    """Real time against the emulator: after 0.3 s frame B goes silent (or the whole bus
+    is off for 0.5 s); the bridge must latch a sensor-watchdog fault and send the safe
+    setpoint no later than its timeout (50 ms here) plus a few periods of jitter."""
+    bus = rig["bus"]
+    # the command watchdog longer, so that the sensor watchdog is the one that must act
+    core = make_core(sensor_timeout_s=0.05, command_timeout_s=0.1)
+    faults = (
+        {"silent_sensor": "B", "fault_after_s": 0.3}
+        if fault == "silent_sensor"
+        else {"bus_off_after_s": 0.3, "bus_off_s": 0.5}
+    )
+    emu = start_emulator(rig, lockstep=False, steps=100_000, **faults)
+
+    def send(frames: list[Frame]) -> list[dict[str, float]]:
+        for f in frames:
+            bus.send(can.Message(arbitration_id=f.frame_id, data=f.data, is_extended_id=False))
+        return setpoints(core, [f for f in frames if f.frame_id == core.codec.frame_id(SETPOINT)])
+
+    send([core.config_frame()])
+    last_frame_t = {"A": 0.0, "B": 0.0}
+    tripped_at = None
+    deadline = time.monotonic() + 5
+    while time.monotonic() < deadline and tripped_at is None:
+        msg = bus.recv(0.002)
+        now = time.monotonic()
+        if msg is not None:
+            if msg.arbitration_id == core.codec.frame_id(SENSORS_B):
+                last_frame_t["B"] = now
+            if msg.arbitration_id == core.codec.frame_id(SENSORS_A):
+                last_frame_t["A"] = now
+            for s in core.on_frame(msg.arbitration_id, bytes(msg.data), now):
+                if core.state == DISARMED and not core.faults:
+                    assert core.arm(now)[0]
+                send(core.on_command(0.1, s.seq, now, True))
+        sent = send(core.tick(now))
+        if core.state == FAULT:
+            tripped_at = now
+            assert sent and sent[0]["Enable"] == 0 and sent[0]["SetpointVoltage"] == 0.0
+    assert tripped_at is not None, core.faults
+    assert any("sensor watchdog" in f for f in core.faults), core.faults
+    silent_since = last_frame_t["B"] if fault == "silent_sensor" else max(last_frame_t.values())
+    assert tripped_at - silent_since <= 0.05 + 0.02, tripped_at - silent_since
+    assert emu.counters["frames_sent"] > 100
