@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import Bags, analyze
+from mcap.reader import make_reader
 from mcap.writer import Writer
 
 from elhs_core.runner import run_closed_loop
@@ -144,7 +145,18 @@ def test_truncated_bag_is_read_to_its_last_chunk(bags: Bags, tmp_path: Path) -> 
     assert "the bag was not closed" in proc.stdout and "MB of the file" in proc.stdout
     run = load_run(cut)
     contents = run.contents
-    assert contents is not None and not contents.complete and contents.recovered > 0.8
+    assert contents is not None and not contents.complete
+    # everything up to the end of the last chunk that the cut left whole was read
+    with open(next(bags.pid.glob("*.mcap")), "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    cut_size = contents.bytes_total
+    whole = [
+        c.chunk_start_offset + c.chunk_length
+        for c in summary.chunk_indexes
+        if c.chunk_start_offset + c.chunk_length <= cut_size
+    ]
+    assert whole and contents.bytes_read >= max(whole), (contents.bytes_read, max(whole))
     assert 200 < run.series["t_s"].size < 1500
 
 
