@@ -114,6 +114,17 @@ def state(seq: int, x: float = 0.0) -> CylinderState:
     return msg
 
 
+def publish_sample(spub: Any, epub: Any, seq: int, x: float) -> None:
+    """State ``seq`` at ``x`` and the estimate that goes with it (as the EDO would send)."""
+    s = state(seq, x)
+    e = ObserverEstimate()
+    e.header = s.header
+    e.state_seq = seq
+    e.position_m = x
+    spub.publish(s)
+    epub.publish(e)
+
+
 def nan_state(node: Node) -> dict[str, Any]:
     pub = node.create_publisher(CylinderState, "/elhs/state", QOS)
     got: list[tuple[float, ValveCommand]] = []
@@ -258,13 +269,7 @@ def set_params(node: Node) -> dict[str, Any]:
     csub = node.create_subscription(ValveCommand, "/elhs/command", cmds.append, QOS)
     wait_matched(node, [spub, epub, csub])
     for seq in range(20):
-        s = state(seq, 0.002)
-        e = ObserverEstimate()
-        e.header = s.header
-        e.state_seq = seq
-        e.position_m = 0.002
-        spub.publish(s)
-        epub.publish(e)
+        publish_sample(spub, epub, seq, 0.002)
         spin_for(node, 0.002)
     spin_for(node, 0.3)
     out["commands_before_switch"] = len(cmds)
@@ -547,13 +552,7 @@ def safe_command(node: Node) -> dict[str, Any]:
     wait_matched(node, [spub, epub, *node.subscriptions])
 
     def sample(seq: int) -> None:
-        s = state(seq, 0.002)
-        e = ObserverEstimate()
-        e.header = s.header
-        e.state_seq = seq
-        e.position_m = 0.002
-        spub.publish(s)
-        epub.publish(e)
+        publish_sample(spub, epub, seq, 0.002)
         spin_until(lambda: seq in cmds, 10.0)
 
     for seq in range(10):

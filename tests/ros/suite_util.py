@@ -50,6 +50,23 @@ def run_suite(
     return proc.returncode, run_dir, summary, text
 
 
+PEER = Path(__file__).with_name("fake_peer.py")
+
+
+def run_peer(env: dict[str, str], scenario: str, timeout_s: float = 120.0) -> dict[str, Any]:
+    """``fake_peer.py SCENARIO`` in its own process: the dict of its ``RESULT`` line."""
+    proc = subprocess.run(
+        [sys.executable, str(PEER), scenario],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout_s,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    line = next(ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT "))
+    return dict(json.loads(line.removeprefix("RESULT ")))
+
+
 def kill_group(proc: subprocess.Popen[Any]) -> None:
     """Kill a child started with start_new_session=True and everything it started."""
     # also the grandchildren a child that died may have left behind

@@ -16,11 +16,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from suite_util import decode_bag, kill_group, node_command, start_node, stop
+from suite_util import decode_bag, kill_group, node_command, run_peer, start_node, stop
 
 from elhs_bringup.run import EXIT_BAD_PARAMETER, EXIT_INTRUDER
-
-PEER = Path(__file__).with_name("fake_peer.py")
 
 # CylinderState flags
 SAFE_ACTIVE, CMD_INVALID, CMD_TIMEOUT, CMD_REFUSED = 64, 128, 256, 512
@@ -33,19 +31,6 @@ ERROR = 2  # diagnostic_msgs/DiagnosticStatus.ERROR
 PLANT = ("elhs_plant_sim", "plant_sim")
 EDO = ("elhs_controller", "edo")
 CONTROLLER = ("elhs_controller", "controller")
-
-
-def _peer(env: dict[str, str], scenario: str, timeout_s: float = 120.0) -> dict[str, Any]:
-    proc = subprocess.run(
-        [sys.executable, str(PEER), scenario],
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=timeout_s,
-    )
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    line = next(ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT "))
-    return dict(json.loads(line.removeprefix("RESULT ")))
 
 
 def _int_keys(d: dict[str, Any]) -> dict[int, Any]:
@@ -90,7 +75,7 @@ def test_impostor_on_command_never_drives_the_valve_and_the_run_fails(
         start_new_session=True,
     )
     try:
-        r = _peer(ros_child_env, "impostor")
+        r = run_peer(ros_child_env, "impostor")
         out, _ = run.communicate(timeout=120)
     finally:
         kill_group(run)
@@ -151,7 +136,7 @@ def test_one_future_command_does_not_lock_out_the_controller(
         log=tmp_path / "plant.log",
     )
     try:
-        r = _peer(ros_child_env, "future_command")
+        r = run_peer(ros_child_env, "future_command")
     finally:
         code = stop(plant)
     assert code == 0
@@ -190,7 +175,7 @@ def _run_against_control_nodes(
 ) -> dict[str, Any]:
     procs = _control_nodes(env, tmp_path)
     try:
-        r = _peer(env, scenario)
+        r = run_peer(env, scenario)
         assert all(p.poll() is None for p in procs), "a node died"
     finally:
         codes = [stop(p) for p in procs]
@@ -306,7 +291,7 @@ def test_running_nodes_describe_their_parameters(
         start_node(ros_child_env, *CONTROLLER, log=tmp_path / "c"),
     ]
     try:
-        r = _peer(ros_child_env, "describe")
+        r = run_peer(ros_child_env, "describe")
     finally:
         for p in procs:
             stop(p)
@@ -346,7 +331,7 @@ def test_safe_command_is_no_parameter_and_a_switch_toward_it_is_always_taken(
         log=tmp_path / "controller.log",
     )
     try:
-        r = _peer(ros_child_env, "safe_command")
+        r = run_peer(ros_child_env, "safe_command")
         alive = ctl.poll() is None
     finally:
         stop(ctl)

@@ -16,9 +16,16 @@ import time
 from pathlib import Path
 from typing import Any
 
-from suite_util import decode_bag, kill_group, run_child_scenario, start_node, stop, wait_for
+from suite_util import (
+    decode_bag,
+    kill_group,
+    run_child_scenario,
+    run_peer,
+    start_node,
+    stop,
+    wait_for,
+)
 
-PEER = Path(__file__).with_name("fake_peer.py")
 ROOT = Path(__file__).resolve().parents[2]
 CHILD = Path(__file__).with_name("suite_child.py")
 SAFE = 4  # ValveCommand.FLAG_SAFE_COMMAND
@@ -36,19 +43,6 @@ def _daq() -> tuple[int, Any]:
     plant = from_mapping(load_params_file(ROOT / "config" / "bench.yaml")).plant
     q = 2.0 * plant.rated_voltage_v / 2**plant.dac_bits if plant.dac_bits else 0.0
     return plant.io_latency_samples, (lambda v: round(v / q) * q) if q else (lambda v: v)
-
-
-def _peer(env: dict[str, str], scenario: str, timeout_s: float = 90.0) -> dict[str, Any]:
-    proc = subprocess.run(
-        [sys.executable, str(PEER), scenario],
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=timeout_s,
-    )
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    line = next(ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT "))
-    return dict(json.loads(line.removeprefix("RESULT ")))
 
 
 def test_nan_and_stale_state_give_the_safe_command_within_5_ms(
@@ -70,7 +64,7 @@ def test_nan_and_stale_state_give_the_safe_command_within_5_ms(
         start_node(env, "elhs_controller", "controller", *args, log=tmp_path / "ctl.log"),
     ]
     try:
-        r = _peer(env, "nan_state")
+        r = run_peer(env, "nan_state")
         assert all(p.poll() is None for p in procs), "a node died"
     finally:
         for p in procs:
@@ -99,7 +93,7 @@ def test_plant_replaces_bad_commands_by_the_safe_command(
         log=tmp_path / "plant.log",
     )
     try:
-        r = _peer(ros_child_env, "plant_commands")
+        r = run_peer(ros_child_env, "plant_commands")
     finally:
         stop(plant)
     flags = {int(k): v for k, v in r["flags"].items()}
@@ -130,7 +124,7 @@ def test_plant_goes_safe_when_commands_stop(ros_child_env: dict[str, str], tmp_p
         log=tmp_path / "plant.log",
     )
     try:
-        r = _peer(ros_child_env, "plant_timeout")
+        r = run_peer(ros_child_env, "plant_timeout")
     finally:
         stop(plant)
     states = r["states"]

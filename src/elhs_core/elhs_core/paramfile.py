@@ -6,7 +6,6 @@ both load into the dotted mapping that :func:`elhs_core.params.from_mapping` tak
 
 from __future__ import annotations
 
-import dataclasses
 import typing
 from collections.abc import Sequence
 from pathlib import Path
@@ -95,29 +94,19 @@ def render_nodes_config() -> str:
 
 def _rows(cls: type, prefix: str, defaults: list[Any]) -> list[list[str]]:
     """Reference rows of a params dataclass tree: name, type, unit, defaults, allowed,
-    runtime, description. ``defaults``: one instance per column (or None)."""
+    runtime, description. ``defaults``: one instance per column."""
     rows: list[list[str]] = []
-    hints = typing.get_type_hints(cls)
-    for f in dataclasses.fields(cls):
-        annotation = hints[f.name]
-        name = f"{prefix}{f.name}"
-        if dataclasses.is_dataclass(annotation):
-            subs = [getattr(d, f.name) for d in defaults]
-            rows += _rows(annotation, name + ".", subs)  # type: ignore[arg-type]
-            continue
-        spec = schema.spec_of(f)
-        if spec is None:
-            continue
+    for leaf in schema.leaves(cls, prefix):
+        annotation, spec = leaf.annotation, leaf.spec
         type_name = getattr(annotation, "__name__", "list")
         if typing.get_origin(annotation) is tuple:
             type_name = f"list of {len(typing.get_args(annotation))} float"
-        values = [_show(getattr(d, f.name)) for d in defaults]
         rows.append(
             [
-                f"`{name}`",
+                f"`{leaf.name}`",
                 type_name,
                 spec.unit or "-",
-                *values,
+                *[_show(schema.value_at(d, leaf.path)) for d in defaults],
                 spec.allowed(),
                 "yes" if spec.runtime else "no",
                 spec.description,

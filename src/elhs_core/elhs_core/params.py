@@ -35,6 +35,7 @@ from elhs_core.trajectories import TrajectoryParams
 __all__ = [
     "CONTROLLER_NAMES",
     "PRESETS",
+    "PRESET_SPEC",
     "ControllerParams",
     "LimitsParams",
     "LoopParams",
@@ -152,7 +153,7 @@ class SuiteParams:
     )
 
     def __post_init__(self) -> None:
-        schema.check_value("preset", str, _PRESET_SPEC, self.preset)
+        schema.check_value("preset", str, PRESET_SPEC, self.preset)
         if not math.isclose(self.differentiator.dt_s, self.loop.period_s, rel_tol=1e-12):
             raise ParameterError(
                 "differentiator.dt_s",
@@ -161,7 +162,7 @@ class SuiteParams:
             )
 
 
-_PRESET_SPEC = schema.Spec("parameter preset: the defaults of every section", choices=PRESETS)
+PRESET_SPEC = schema.Spec("parameter preset: the defaults of every section", choices=PRESETS)
 
 _BENCH_PLANT = PlantParams(
     hydraulic_model="two_chamber",
@@ -187,7 +188,7 @@ def preset(name: str) -> SuiteParams:
     on the command, Coulomb/Stribeck friction, an external load, end stops, 1 um
     position and 20 kPa pressure noise, 16-bit ADC quantisation.
     """
-    schema.check_value("preset", str, _PRESET_SPEC, name)
+    schema.check_value("preset", str, PRESET_SPEC, name)
     if name == "paper":
         return SuiteParams(preset="paper", plant=PlantParams())
     return SuiteParams(preset="bench", plant=_BENCH_PLANT)

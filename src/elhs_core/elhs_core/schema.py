@@ -25,11 +25,11 @@ import math
 import typing
 from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 from elhs_core.errors import ParameterError
 
-__all__ = ["Spec", "fields_of", "param", "spec_of", "validate"]
+__all__ = ["Leaf", "Spec", "fields_of", "leaves", "param", "spec_of", "validate", "value_at"]
 
 _KEY = "elhs_spec"
 
@@ -120,6 +120,35 @@ def fields_of(cls: type) -> Iterator[tuple[dataclasses.Field[Any], Any, Spec]]:
         spec = spec_of(f)
         if spec is not None:
             yield f, hints[f.name], spec
+
+
+class Leaf(NamedTuple):
+    """One declared parameter of a params dataclass tree."""
+
+    name: str  # full dotted name, ``controller.pid.kp``
+    path: tuple[str, ...]  # field names from the tree's root, ``("pid", "kp")``
+    annotation: Any
+    spec: Spec
+
+
+def leaves(cls: type, prefix: str = "", path: tuple[str, ...] = ()) -> Iterator[Leaf]:
+    """Every declared leaf of a params dataclass tree, nested sections included."""
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        annotation = hints[f.name]
+        if dataclasses.is_dataclass(annotation):
+            yield from leaves(annotation, f"{prefix}{f.name}.", (*path, f.name))  # type: ignore[arg-type]
+            continue
+        spec = spec_of(f)
+        if spec is not None:
+            yield Leaf(f"{prefix}{f.name}", (*path, f.name), annotation, spec)
+
+
+def value_at(obj: Any, path: tuple[str, ...]) -> Any:
+    """The value of ``obj`` at a leaf's ``path``."""
+    for part in path:
+        obj = getattr(obj, part)
+    return obj
 
 
 def _check_number(name: str, value: Any, spec: Spec, integer: bool) -> None:

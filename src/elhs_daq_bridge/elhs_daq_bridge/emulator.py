@@ -58,7 +58,7 @@ from elhs_core.assembly import make_plant
 from elhs_core.errors import ParameterError
 from elhs_core.node_params import BridgeParams, node_section
 from elhs_core.paramfile import load_params_file, parse_set
-from elhs_core.params import SuiteParams, from_mapping
+from elhs_core.params import SuiteParams, flatten, from_mapping
 from elhs_core.valve_side import SAFE_COMMAND_V
 from elhs_daq_bridge.frames import (
     CONFIG,
@@ -352,13 +352,12 @@ def _params(args: argparse.Namespace) -> tuple[SuiteParams, BridgeParams]:
     if args.params:
         mapping.update(load_params_file(Path(args.params)))
     mapping.update(parse_set(args.set))
-    core = {k: v for k, v in mapping.items() if not k.startswith("bridge")}
-    bridge = {k: v for k, v in mapping.items() if k.startswith("bridge")}
-    if "bridge" in mapping and isinstance(mapping["bridge"], dict):
-        bridge = {f"bridge.{k}": v for k, v in mapping["bridge"].items()}
-    for key in [k for k in core if k.split(".", 1)[0] not in ("preset", *SuiteParams.SECTIONS)]:
-        del core[key]  # node parameters of a shared file: not the emulator's
-    return from_mapping(core), node_section(BridgeParams, bridge)
+    flat = flatten(mapping)  # the file's sections and the dotted --set, later wins
+    # a shared parameter file also holds other nodes' parameters: not the emulator's
+    core = {
+        k: v for k, v in flat.items() if k.split(".", 1)[0] in ("preset", *SuiteParams.SECTIONS)
+    }
+    return from_mapping(core), node_section(BridgeParams, flat)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -150,10 +150,6 @@ class ElhsNode(Node):
         ns = self.get_namespace().rstrip("/")
         return f"{ns}/{name}"
 
-    def foreign_publishers(self) -> dict[str, list[str]]:
-        """Topic -> foreign publishers matched right now (empty when all is well)."""
-        return {g.topic: g.present for g in self.source_guards if g.present}
-
     def send(self, pub: Any, msg: Any) -> None:
         pub.publish(msg)
         self.sent[pub.topic_name] += 1

@@ -29,7 +29,6 @@ one-line message; either way the node keeps running.
 from __future__ import annotations
 
 import array
-import dataclasses
 import math
 import typing
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -49,10 +48,10 @@ from elhs_core import schema
 from elhs_core.errors import ParameterError
 from elhs_core.node_params import CommonNodeParams, node_defaults, node_section
 from elhs_core.params import (
+    PRESET_SPEC,
     SuiteParams,
     flatten,
     from_mapping,
-    preset,
     to_mapping,
     unknown_hint,
 )
@@ -61,8 +60,6 @@ __all__ = ["SuiteParameters", "descriptor", "leaf_specs", "plain_value"]
 
 # Parameters rclpy declares itself on every node.
 _RCLPY_OWN = ("use_sim_time", "start_type_description_service")
-
-_PRESET_SPEC = schema.Spec("parameter preset of elhs_core: the defaults of every section")
 
 
 def plain_value(value: Any) -> Any:
@@ -80,18 +77,7 @@ def _ros_value(value: Any) -> Any:
 
 def leaf_specs(cls: type, prefix: str) -> dict[str, tuple[Any, schema.Spec]]:
     """Full name -> (annotation, spec) of every leaf of a params dataclass tree."""
-    out: dict[str, tuple[Any, schema.Spec]] = {}
-    hints = typing.get_type_hints(cls)
-    for f in dataclasses.fields(cls):
-        annotation = hints[f.name]
-        name = f"{prefix}{f.name}"
-        if dataclasses.is_dataclass(annotation):
-            out.update(leaf_specs(annotation, name + "."))  # type: ignore[arg-type]
-            continue
-        spec = schema.spec_of(f)
-        if spec is not None:
-            out[name] = (annotation, spec)
-    return out
+    return {leaf.name: (leaf.annotation, leaf.spec) for leaf in schema.leaves(cls, prefix)}
 
 
 def _all_core_specs() -> dict[str, tuple[Any, schema.Spec]]:
@@ -172,7 +158,7 @@ class SuiteParameters:
         )
         overrides = self._take_overrides()
         preset_name = overrides.pop("preset", "bench")
-        base = preset(preset_name)  # refuses an unknown preset, naming it
+        schema.check_value("preset", str, PRESET_SPEC, preset_name)
         core_specs = _all_core_specs()
         node_names = set(node_defaults())
         known = set(core_specs) | node_names
@@ -190,7 +176,7 @@ class SuiteParameters:
         node.declare_parameter(
             "preset",
             preset_name,
-            descriptor("preset", str, _PRESET_SPEC, True),
+            descriptor("preset", str, PRESET_SPEC, True),
             ignore_override=True,
         )
         values = flatten(to_mapping(self.params))
@@ -220,7 +206,6 @@ class SuiteParameters:
                 descriptor(name, annotation, spec, not spec.runtime),
                 ignore_override=True,
             )
-        del base
         node.add_on_set_parameters_callback(self._on_set)
         node.add_post_set_parameters_callback(self._post_set)
 

@@ -50,7 +50,6 @@ class SourceGuard:
         self._known = False
         self._intruded = False
         self._quarantine_until = 0.0
-        self._unknown_since: float | None = None
         self.foreign: set[str] = set()  # every foreign publisher seen (node FQN or "unknown")
         self.intrusions = 0  # times a foreign publisher appeared
         self.untrusted_messages = 0
