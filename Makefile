@@ -29,7 +29,7 @@ BUILD_INPUTS := $(shell scripts/build_inputs.sh)
 SIM_ARGS = --controller $(CONTROLLER) --trajectory $(TRAJECTORY) --duration $(DURATION) \
 	--preset $(PRESET) --out $(OUT)
 RUN_ARGS = --controller $(CONTROLLER) --trajectory $(TRAJECTORY) --duration $(DURATION) \
-	--preset $(PRESET) --mode $(MODE) --out $(RUNS) $(if $(COMPOSE),--compose) --plant $(PLANT)
+	--preset $(PRESET) --mode $(MODE) --out $(RUNS) $(if $(COMPOSE),--compose $(COMPOSE)) --plant $(PLANT)
 
 .PHONY: help setup run sim test lint bench tune compare analyze lock clean distclean
 
@@ -38,7 +38,8 @@ help:
 	@echo "make sim     offline closed-loop simulation (CONTROLLER=$(CONTROLLER)"
 	@echo "             TRAJECTORY=$(TRAJECTORY) DURATION=$(DURATION) PRESET=$(PRESET) OUT=$(OUT))"
 	@echo "make run     the ROS node suite, one run recorded to MCAP (CONTROLLER=$(CONTROLLER),"
-	@echo "             TRAJECTORY, DURATION, PRESET, MODE=$(MODE)|realtime, COMPOSE=1, RUNS=$(RUNS),"
+	@echo "             TRAJECTORY, DURATION, PRESET, MODE=$(MODE)|realtime, RUNS=$(RUNS),"
+	@echo "             COMPOSE=none|control|all (default: all in realtime, none in lockstep),"
 	@echo "             PLANT=sim|can: the simulated cylinder, or the bench emulator over CAN)"
 	@echo "make lint    ruff check, ruff format --check, mypy (strict) on elhs_core and the ROS packages"
 	@echo "make test    lint, then pytest tests/"

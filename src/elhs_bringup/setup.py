@@ -27,6 +27,8 @@ setup(
             "summarize = elhs_lab.summary:main",
             "play = elhs_bringup.play:main",
             "analyze = elhs_lab.analyze:main",
+            "critical_path_sim = elhs_bringup.critical_path:main_sim",
+            "critical_path_can = elhs_bringup.critical_path:main_can",
         ],
     },
 )

@@ -16,6 +16,29 @@ RESULTS = {
     "state_to_command_latency_us_p99": 987.65,
     "cpu_percent_per_process": {"plant_sim": 50.0, "edo_controller": 41.5},
     "suite_variants": {"separate_processes": {"fresh_command_ratio": 0.98123}},
+    "layouts": {
+        "none": {
+            "fresh_command_ratio": 0.9512,
+            "cpu_percent_total": 140.2,
+            "trace": {
+                "samples": 9999,
+                "late_commands": 488,
+                "segments_us": {
+                    "plant_to_edo": {"p50": 239.0, "p99": 1363.0},
+                    "edo_to_controller": {"p50": 258.0, "p99": 1556.0},
+                    "controller_law": {"p50": 35.0, "p99": 157.0},
+                    "controller_to_plant": {"p50": 262.0, "p99": 1277.0},
+                },
+                "largest_segment_of_late": {
+                    "plant_to_edo": 0.25,
+                    "edo_to_controller": 0.34,
+                    "controller_law": 0.0,
+                    "controller_to_plant": 0.41,
+                },
+            },
+        },
+        "all": {"fresh_command_ratio": 1.0, "trace": {"error": "no complete trace"}},
+    },
 }
 
 
@@ -28,6 +51,11 @@ def test_page_shows_each_measured_value_and_where_it_came_from() -> None:
     assert "| `pid` | 5.0 | 7.5 | 30.0 |" in page
     assert "| separate_processes |" in page and "0.981" in page
     assert "git_revision = abc1234" in page
+    # the layouts: one row each, and the trace of those that have one
+    assert "| none | " in page and "0.951" in page and "140.2" in page
+    assert "| none | 488 of 9999 | 239.0 / 1363.0 |" in page
+    assert "controller -> plant 41 %" in page and "control law 0 %" not in page
+    assert "| all | " in page and "| all | 0 of" not in page
     # keys that were not measured get no row
     assert "plant_step_us_median" not in page and "rmse_lockstep_mm" not in page
 

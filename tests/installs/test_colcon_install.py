@@ -39,6 +39,8 @@ LOOP_MODULES = (
     "elhs_controller.edo_node",
     "elhs_controller.controller_node",
     "elhs_controller.composed",
+    "elhs_bringup.critical_path",
+    "elhs_daq_bridge.bridge_node",
     "elhs_bringup.recorder",
     "elhs_bringup.run",
 )

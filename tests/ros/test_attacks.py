@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import pytest
 from suite_util import decode_bag, kill_group, node_command, run_peer, start_node, stop
 
 from elhs_bringup.run import EXIT_BAD_PARAMETER, EXIT_INTRUDER
@@ -50,14 +51,20 @@ def _one_line_exit_2(env: dict[str, str], package: str, exe: str, *args: str) ->
 # -- 4. an impostor on `command` ---------------------------------------------------------
 
 
+@pytest.mark.parametrize("compose", ["none", "all"])
 def test_impostor_on_command_never_drives_the_valve_and_the_run_fails(
-    ros_child_env: dict[str, str], tmp_path: Path
+    ros_child_env: dict[str, str], tmp_path: Path, compose: str
 ) -> None:
+    """``none``: the impostor's messages reach the plant's subscription and are refused;
+    ``all`` (the real-time default): the plant takes commands only by the direct call
+    from its own process, and the graph guard still sees the intruder: safe, exit 5."""
     run = subprocess.Popen(
         [
             sys.executable,
             "-m",
             "elhs_bringup.run",
+            "--compose",
+            compose,
             "--mode",
             "realtime",
             "--controller",
@@ -101,7 +108,10 @@ def test_impostor_on_command_never_drives_the_valve_and_the_run_fails(
     assert r["plant_max_level"] == ERROR, r["plant_error_messages"]
     assert any("/impostor" in m for m in r["plant_error_messages"]), r["plant_error_messages"]
     assert "/impostor" in r["plant_values"].get("foreign publishers /elhs/command", "")
-    assert int(r["plant_values"].get("foreign_commands", 0)) >= len(sent)
+    # refused: the impostor's own messages (none), or the controller's while the
+    # topic is not trusted (all: the impostor's never reach the plant)
+    refused = int(r["plant_values"].get("foreign_commands", 0))
+    assert refused >= (len(sent) if compose == "none" else len(during)), refused
     # and the run does not end as if nothing happened: status 5 (foreign publisher),
     # said in one line and in the summary
     assert run.returncode == EXIT_INTRUDER, out

@@ -65,7 +65,6 @@ def test_realtime_run_over_can_records_a_complete_bag(
             "can",
             "--mode",
             "realtime",
-            "--compose",
             "--controller",
             "pid",
             "--duration",
@@ -81,6 +80,8 @@ def test_realtime_run_over_can_records_a_complete_bag(
     assert len(msgs["/elhs/state"]) == 2000
     assert len(msgs["/elhs/command"]) >= 2000
     status = msgs["/elhs/bridge_status"]
+    assert summary["composed"] == "all"  # the default in real time: one critical process
+    assert (run_dir / "stats" / "critical_path_can.daq_bridge.json").exists()
     assert len(status) >= 20  # 20 Hz for 2 s
     assert any(s.state == 1 for s in status)  # armed through the service
     assert status[-1].faults == [] or code == 4

@@ -84,7 +84,7 @@ def test_lockstep_is_deterministic(ros_child_env: dict[str, str], tmp_path: Path
     if first is None:
         first = _run(ros_child_env, tmp_path / "a", controller)
     # the second run composes EDO and controller in one process: same streams
-    second = _run(ros_child_env, tmp_path / "b", controller, "--compose")
+    second = _run(ros_child_env, tmp_path / "b", controller, "--compose", "control")
     a, b = _streams(first[0]), _streams(second[0])
     for topic in a:
         # each topic's messages in order of arrival, as CDR bytes (stamps included)

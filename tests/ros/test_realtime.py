@@ -8,17 +8,32 @@ the latency and stale-command counts are reported.
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
+import pytest
 from suite_util import run_suite
 
+# (--compose, the stats file of the plant: which process it ran in)
+LAYOUTS = [
+    (None, "critical_path_sim.plant_sim.json"),  # the default in real time: "all"
+    ("control", "plant_sim.json"),
+]
 
-def test_realtime_run(ros_child_env: dict[str, str], tmp_path: Path) -> None:
+
+@pytest.mark.parametrize(("compose", "plant_stats"), LAYOUTS)
+def test_realtime_run(
+    ros_child_env: dict[str, str], tmp_path: Path, compose: str | None, plant_stats: str
+) -> None:
+    layout = ["--compose", compose] if compose else []
     code, run_dir, summary, text = run_suite(
         ros_child_env,
         tmp_path,
-        ["--mode", "realtime", "--duration", "2", "--compose", "--controller", "pid", "--quiet"],
+        ["--mode", "realtime", "--duration", "2", *layout, "--controller", "pid", "--quiet"],
     )
+    assert summary["composed"] == (compose or "all")
+    assert (run_dir / "stats" / plant_stats).exists()
     # exit 4 only for stale-state safe commands of the controller (a late state on this
     # shared machine: reported, never hidden); any other reason fails the test
     assert code in (0, 4), text
@@ -39,3 +54,17 @@ def test_realtime_run(ros_child_env: dict[str, str], tmp_path: Path) -> None:
     assert summary["missing_messages"] == 0
     assert summary["mode"] == "realtime"
     assert (run_dir / "metadata.yaml").exists()
+
+
+def test_compose_all_is_refused_in_lockstep(ros_child_env: dict[str, str]) -> None:
+    """Nothing would pace a composed lockstep loop for the recorder: exit 2, one line."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "elhs_bringup.run", "--mode", "lockstep", "--compose", "all"],
+        env=ros_child_env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: --compose = 'all': "), lines

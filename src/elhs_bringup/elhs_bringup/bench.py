@@ -4,27 +4,33 @@
 file (other keys are kept). In one run:
 
 1. 30 s of ``gismc_ppc`` on eq. 37 in real time, the configuration ``make run
-   MODE=realtime`` would use for a bench deployment: plant in one process, EDO +
-   controller composed in another, recorder in a third; plant and control processes
-   at SCHED_FIFO priority ``--rt-priority`` (default 20; 0 for none). Keys:
+   MODE=realtime`` uses: the critical path (plant, EDO, controller) composed in one
+   process with direct hand-over (``--compose all``), the recorder in another; the
+   critical process at SCHED_FIFO priority ``--rt-priority`` (default 20; 0 for none). Keys:
    ``loop_rate_hz`` (samples per wall second), ``loop_period_us_p99``,
    ``state_to_command_latency_us_p50/_p99/_max`` (plant publishes state k -> plant
    receives command k, one monotonic clock), ``fresh_command_ratio`` (steps whose
    command came from the previous state), ``recorder_missing_messages``,
-   ``cpu_percent_per_process``.
+   ``cpu_percent_per_process``, ``cpu_percent_total``.
+   ``layouts``: 10 s of each process layout (``none``: a process per node;
+   ``control``: EDO + controller in one; ``all``) with the same priority: the same
+   keys, and ``trace`` (:func:`elhs_lab.latency.trace_breakdown`: where the time from
+   a state to its command goes, and which segment made each late command late).
 2. The same 10 s run in real time and in lockstep: ``rmse_realtime_mm``,
    ``rmse_lockstep_mm``.
-3. The loop closed over CAN (``--plant can``, composed, 10 s): ``can_loop_rate_hz``,
+3. The loop closed over CAN (``--plant can``, the default layout ``all``: bridge, EDO
+   and controller in one process, the emulator apart, 10 s): ``can_loop_rate_hz``,
    ``can_fresh_command_ratio``, ``can_state_to_command_latency_us_p50/_p99``,
    ``bridge_frame_to_state_us_p50/_p99`` (last sensor frame of a sample received ->
    ``state`` published), ``bridge_command_to_frame_us_p50/_p99`` (``command`` received
-   -> valve frame sent), ``can_exit_status``, ``can_cpu_percent_per_process``.
+   -> valve frame sent), ``can_exit_status``, ``can_cpu_percent_per_process``;
+   ``can_layouts``: the same for the layout ``control`` beside it.
 4. The floor, :mod:`elhs_bringup.pingpong`, 10 s at 1 kHz with the same message sizes,
    QoS, executor and priority: ``rclpy_pingpong_rtt_us_p50/_p99`` and
    ``state_to_command_latency_p99_over_pingpong_rtt_p99``.
 
-``--variants`` adds 10 s real-time runs of the other configurations (separate EDO and
-controller processes; no real-time priority) under ``suite_variants``. ``--markdown
+``--variants`` adds 10 s real-time runs without real-time priority under
+``suite_variants``. ``--markdown
 PATH`` renders the merged JSON file as Markdown (:mod:`elhs_lab.benchreport`; ``make
 bench`` writes docs/benchmarks-results.md).
 """
@@ -43,9 +49,10 @@ from pathlib import Path
 from typing import Any
 
 from elhs_bringup.bench_analysis import bench_analysis
-from elhs_bringup.run import make_parser, run, workspace_root
+from elhs_bringup.run import COMPOSE, make_parser, run, workspace_root
 from elhs_core.metrics import percentile
 from elhs_lab import benchreport
+from elhs_lab.latency import trace_breakdown
 from elhs_lab.revision import git_revision
 
 __all__ = ["bench_pingpong", "bench_suite", "main"]
@@ -55,7 +62,7 @@ def _run(
     out: Path,
     mode: str,
     duration: float,
-    compose: bool,
+    compose: str | None,
     rt: int,
     controller: str,
     plant: str = "sim",
@@ -78,18 +85,25 @@ def _run(
         "--quiet",
     ]
     if compose:
-        argv.append("--compose")
+        argv += ["--compose", compose]
     code, summary = run(make_parser().parse_args(argv))
     summary["exit_status"] = code
     return summary
 
 
+def _trace(summary: dict[str, Any]) -> dict[str, Any]:
+    stats_dir = Path(str(summary.get("bag", ""))) / "stats"
+    stats = [json.loads(f.read_text()) for f in sorted(stats_dir.glob("*.json"))]
+    return trace_breakdown(stats)
+
+
 def bench_suite(
-    out: Path, duration: float, compose: bool, rt: int, controller: str
+    out: Path, duration: float, compose: str | None, rt: int, controller: str
 ) -> dict[str, Any]:
     s = _run(out, "realtime", duration, compose, rt, controller)
     t = s.get("timing", {})
     return {
+        "layout": s.get("composed"),
         "loop_rate_hz": t.get("loop_rate_hz"),
         "loop_period_us_p99": t.get("loop_period_us_p99"),
         "state_to_command_latency_us_p50": t.get("state_to_command_latency_us_p50"),
@@ -102,26 +116,34 @@ def bench_suite(
         "rmse_mm": (s.get("metrics") or {}).get("rmse_mm"),
         "bag": s.get("bag"),
         "exit_status": s.get("exit_status"),
+        "exit_reasons": s.get("exit_reasons"),
+        "trace": _trace(s),
     }
 
 
-def bench_can(out: Path, duration: float, rt: int, controller: str) -> dict[str, Any]:
-    """The real-time loop closed over CAN (bridge + emulator behind python-can-remote on
-    127.0.0.1, EDO and controller composed): the ``can_*`` and ``bridge_*`` keys."""
+def bench_can(
+    out: Path, duration: float, rt: int, controller: str, compose: str | None = None
+) -> dict[str, Any]:
+    """The real-time loop closed over CAN (bridge + emulator on UDP over 127.0.0.1, the
+    layout ``compose``, default ``all``): the ``can_*`` and ``bridge_*`` keys."""
     # the bridge's watchdogs at plant_sim's 50 ms (not the bench default of 5 ms): this
     # shared 2-core machine stalls for milliseconds, which would latch a fault at once
     timeouts = ("bridge.command_timeout_s=0.05", "bridge.sensor_timeout_s=0.05")
-    s = _run(out, "realtime", duration, True, rt, controller, plant="can", node_set=timeouts)
+    s = _run(out, "realtime", duration, compose, rt, controller, plant="can", node_set=timeouts)
     result: dict[str, Any] = {
+        "can_layout": s.get("composed"),
         "can_exit_status": s.get("exit_status"),
         "can_exit_reasons": s.get("exit_reasons"),
         "can_cpu_percent_per_process": s.get("cpu_percent"),
         "can_rmse_mm": (s.get("metrics") or {}).get("rmse_mm"),
         "can_bridge_timeouts": list(timeouts),
     }
-    stats_path = Path(str(s.get("bag", ""))) / "stats" / "daq_bridge.json"
-    if not stats_path.exists():
+    stats_dir = Path(str(s.get("bag", ""))) / "stats"
+    paths = sorted(stats_dir.glob("*daq_bridge.json"))  # composed: <program>.daq_bridge.json
+    if not paths:
         return result
+    stats_path = paths[0]
+    result["can_trace"] = _trace(s)
     st = json.loads(stats_path.read_text())
     c = st.get("counters", {})
     wall = float(st.get("wall_time_s") or 0.0)
@@ -189,14 +211,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--out", default="results/bench.json")
     parser.add_argument("--duration", type=float, default=30.0, help="real-time run (s)")
     parser.add_argument("--rt-priority", type=int, default=20)
-    parser.add_argument("--no-compose", action="store_true", help="EDO, controller apart")
     parser.add_argument("--variants", action="store_true")
     parser.add_argument("--runs", default="runs/bench", help="where the bench runs go")
     parser.add_argument("--markdown", type=Path, help="also write the results page here")
     args = parser.parse_args(argv)
     controller = "gismc_ppc"
     runs = Path(args.runs)
-    compose = not args.no_compose
+    compose = None  # the default layout of a real-time run
     started = time.monotonic()
     print(f"bench: {controller}, {args.duration:g} s real time -> {runs}/", flush=True)
     result: dict[str, Any] = bench_suite(runs, args.duration, compose, args.rt_priority, controller)
@@ -208,8 +229,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     result["lockstep_wall_time_s_10s_run"] = ls10.get("wall_time_s")
     print("bench: analysis of a 60 s lockstep run; replay of the real-time bag at 1x", flush=True)
     result.update(bench_analysis(runs, result.get("bag")))
+    print("bench: process layouts, 10 s each", flush=True)
+    result["layouts"] = {
+        layout: bench_suite(runs, 10.0, layout, args.rt_priority, controller) for layout in COMPOSE
+    }
     print("bench: the real-time loop over CAN (bridge + emulator), 10 s", flush=True)
     result.update(bench_can(runs, 10.0, args.rt_priority, controller))
+    print("bench: the loop over CAN, layout control, 10 s", flush=True)
+    result["can_layouts"] = {
+        "control": bench_can(runs, 10.0, args.rt_priority, controller, compose="control")
+    }
     print("bench: rclpy ping-pong floor", flush=True)
     result.update(bench_pingpong(10.0, args.rt_priority))
     p99 = result.get("state_to_command_latency_us_p99")
@@ -219,9 +248,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.variants:
         variants = {}
         for name, comp, rt in (
-            ("separate_processes", False, args.rt_priority),
-            ("composed_no_rt_priority", True, 0),
-            ("separate_no_rt_priority", False, 0),
+            ("all_no_rt_priority", "all", 0),
+            ("control_no_rt_priority", "control", 0),
+            ("none_no_rt_priority", "none", 0),
         ):
             print(f"bench: variant {name}", flush=True)
             variants[name] = bench_suite(runs, 10.0, comp, rt, controller)
@@ -230,7 +259,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "controller": controller,
         "trajectory": "sine",
         "duration_s": args.duration,
-        "composed_edo_controller": compose,
+        "layout": result.get("layout"),
         "rt_priority": args.rt_priority,
         "executor": "EventsExecutor, spin_once loop",
         "qos": "reliable, volatile, keep_last (writers 1000, control readers 10)",

@@ -15,8 +15,15 @@ parameter set the nodes got), ``stats/<node>.json`` (messages each node sent) an
 Options: ``--controller --trajectory --duration --mode lockstep|realtime --preset``,
 ``--params FILE`` (instead of ``config/<preset>.yaml``), ``--set key=value``
 (core parameter, repeatable), ``--node-set key=value`` (node parameter such as
-``plant_sim.command_timeout_s``), ``--compose`` (EDO and controller in one process),
-``--out``.
+``plant_sim.command_timeout_s``), ``--compose none|control|all`` (how the nodes share
+processes, below), ``--out``.
+
+Processes (``--compose``): ``none``, every node its own process; ``control``, the EDO
+and the controller in one (``edo_controller``); ``all``, the critical path (plant or
+bridge, EDO, controller) in one process with direct hand-over
+(:mod:`elhs_bringup.critical_path`), the recorder apart. Default: ``all`` in real time
+(the best loop a user can get here, see docs/node-suite.md), ``none`` in lockstep
+(``all`` is refused there: nothing would pace the loop for the recorder).
 
 Exit status (the reason is printed in one line, ``run: FAILED (<status>): ...``):
 
@@ -100,6 +107,18 @@ PROGRAMS = {
         ("edo", "controller"),
     ),
     "plant_sim": ("elhs_plant_sim", "plant_sim", "elhs_plant_sim.plant_node", ("plant_sim",)),
+    "critical_path_sim": (
+        "elhs_bringup",
+        "critical_path_sim",
+        "elhs_bringup.critical_sim",
+        ("plant_sim", "edo", "controller"),
+    ),
+    "critical_path_can": (
+        "elhs_bringup",
+        "critical_path_can",
+        "elhs_bringup.critical_can",
+        ("daq_bridge", "edo", "controller"),
+    ),
     "daq_bridge": (
         "elhs_daq_bridge",
         "daq_bridge",
@@ -109,6 +128,23 @@ PROGRAMS = {
 }
 EMULATOR = "emulator"  # the bench behind the bus (not a ROS node): PLANT=can
 PLANTS = ("sim", "can", "canopen")
+COMPOSE = ("none", "control", "all")
+
+
+def default_compose(mode: str) -> str:
+    """The process layout a run gets when ``--compose`` is not given."""
+    return "all" if mode == "realtime" else "none"
+
+
+def check_compose(compose: str, mode: str) -> None:
+    if compose not in COMPOSE:
+        raise ParameterError("--compose", compose, f"one of {', '.join(COMPOSE)}")
+    if compose == "all" and mode != "realtime":
+        raise ParameterError(
+            "--compose",
+            compose,
+            "'all' runs in realtime only (in lockstep use none or control)",
+        )
 
 
 def free_port() -> int:
@@ -203,7 +239,7 @@ class Suite:
         params: SuiteParams,
         run_dir: Path,
         mode: str = "lockstep",
-        compose: bool = False,
+        compose: str | None = None,
         node_params: dict[str, Any] | None = None,
         env: dict[str, str] | None = None,
         rt_priority: int = 0,
@@ -217,7 +253,8 @@ class Suite:
         self.can_ports = (free_port(), free_port()) if self.over_can else (0, 0)
         self.run_dir = run_dir
         self.mode = mode
-        self.compose = compose
+        self.compose = default_compose(mode) if compose is None else compose
+        check_compose(self.compose, mode)
         self.node_params = dict(node_params or {})
         self.env = dict(os.environ if env is None else env)
         self.env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -234,7 +271,10 @@ class Suite:
 
     # -- processes ----------------------------------------------------------------------
     def programs(self) -> list[str]:
-        control = ["edo_controller"] if self.compose else ["edo", "controller"]
+        if self.compose == "all":
+            critical = "critical_path_can" if self.over_can else "critical_path_sim"
+            return ["recorder", *([EMULATOR] if self.over_can else []), critical]
+        control = ["edo_controller"] if self.compose == "control" else ["edo", "controller"]
         if self.over_can:
             return ["recorder", *control, EMULATOR, "daq_bridge"]
         return ["recorder", *control, "plant_sim"]
@@ -245,6 +285,15 @@ class Suite:
             if prog != EMULATOR:
                 out.extend(PROGRAMS[prog][3])
         return out
+
+    def program_of(self, node: str) -> str:
+        return next(p for p in self.programs() if p != EMULATOR and node in PROGRAMS[p][3])
+
+    def stats_path(self, node: str) -> Path:
+        """The stats file a node writes (``<program>.<node>.json`` when composed)."""
+        prog = self.program_of(node)
+        stem = prog if len(PROGRAMS[prog][3]) == 1 else f"{prog}.{node}"
+        return self.run_dir / "stats" / f"{stem}.json"
 
     def emulator_command(self) -> list[str]:
         run = self.run_dir
@@ -377,11 +426,13 @@ class Suite:
     def expected_subscribers(self) -> dict[tuple[str, str], int]:
         """(publishing node, topic) -> readers it must have matched before the start."""
         ns = NAMESPACE
-        separate = 0 if self.compose else 1
+        separate = 1 if self.compose == "none" else 0
+        plant_apart = 0 if self.compose == "all" else 1
         plant = self.plant_node
         out = {
-            (plant, f"{ns}/state"): 2 + separate,  # recorder, EDO (, controller)
-            ("controller", f"{ns}/command"): 2,  # recorder, plant
+            # recorder (, EDO (, controller))
+            (plant, f"{ns}/state"): 1 + plant_apart + separate,
+            ("controller", f"{ns}/command"): 1 + plant_apart,  # recorder (, plant)
             ("controller", f"{ns}/status"): 1,
             ("edo", f"{ns}/estimate"): 1 + separate,  # recorder (, controller)
         }
@@ -639,7 +690,13 @@ def make_parser() -> argparse.ArgumentParser:
     parser.add_argument("--params", help="core parameter file (default config/<preset>.yaml)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     parser.add_argument("--node-set", action="append", default=[], metavar="KEY=VALUE")
-    parser.add_argument("--compose", action="store_true", help="EDO + controller in one process")
+    parser.add_argument(
+        "--compose",
+        choices=COMPOSE,
+        help="none: a process per node; control: EDO + controller in one; all: plant or "
+        "bridge + EDO + controller in one, direct hand-over (default: all in realtime, "
+        "none in lockstep)",
+    )
     parser.add_argument(
         "--plant",
         default="sim",
@@ -664,6 +721,8 @@ def run(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
     params = build_params(args)
     node_params = parse_set(args.node_set)
     check_node_overrides(node_params)  # before anything starts: exit 2, no run folder
+    compose = default_compose(args.mode) if args.compose is None else args.compose
+    check_compose(compose, args.mode)
     run_dir = Path(args.out) / run_folder_name(params.controller.name, params.trajectory.name)
     n = 1
     while run_dir.exists():  # two runs in the same second
@@ -673,7 +732,7 @@ def run(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
         params,
         run_dir,
         args.mode,
-        args.compose,
+        compose,
         node_params,
         rt_priority=args.rt_priority,
         plant=args.plant,
@@ -711,10 +770,10 @@ def run(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
         "exit_codes": suite.exit_codes,
         "wall_time_s": (suite.t_done - suite.t_started) if suite.t_done else None,
         "error": error or None,
-        "composed": args.compose,
+        "composed": suite.compose,
         "rt_priority": args.rt_priority,
         "cpu_percent": suite.cpu_percent() if suite.t_done else {},
-        "timing": timing_stats(run_dir / "stats" / f"{suite.plant_node}.json"),
+        "timing": timing_stats(suite.stats_path(suite.plant_node)),
         "plant_kind": args.plant,
     }
     summary = summarize(run_dir, extra)

@@ -18,6 +18,9 @@ the state's stamp and ``state_seq`` k. Safety:
   an estimate flagged FLAG_FAULT;
 * real time: no new state for ``controller_node.stale_timeout_s`` (wall time) gives the
   safe command with FLAG_STALE_STATE, repeated every stale timeout while it lasts;
+  they are counted as safety events (``stale_commands``, ``safe_commands``) when the
+  stream resumes after them; those after the last state of the run (the plant has
+  finished) are counted apart, ``stale_commands_after_last_state``;
 * the core's Controller never returns NaN (non-finite law output -> safe command).
 
 Runtime changes of ``controller.*``, ``trajectory.*`` or ``ppf.*`` (set_parameters)
@@ -31,6 +34,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from typing import Any
 
 from elhs_core.assembly import make_controller
@@ -87,12 +91,16 @@ class ControllerNode(ElhsNode):
             self.control_subscription(
                 ObserverEstimate, topics.ESTIMATE, self.on_estimate, source=ESTIMATE_SOURCE
             )
+        # composition: the plant or bridge in this process takes each command by a
+        # direct call, before it is published
+        self.local_command_sink: Callable[[ValveCommand], None] | None = None
         self._cmd = ValveCommand()
         self._status = ControllerStatus()
         self._join: SampleJoin[CylinderState, ObserverEstimate] = SampleJoin()
         self._last_seq = -1  # seq of the last sample a command was computed for
         self._last_state: CylinderState | None = None
         self._stale_at = 0.0  # next time a stale safe command is due
+        self._stale_pending = 0  # stale safe commands since the last state
         self._last_inputs: tuple[Any, ...] | None = None
         self._candidate: Controller | None = None
         self.cfg.accept = self._accept
@@ -104,12 +112,17 @@ class ControllerNode(ElhsNode):
 
     # -- inputs ---------------------------------------------------------------------
     def on_state(self, msg: CylinderState, trusted: bool) -> None:
+        now = time.monotonic()
+        self.mark("state_in", msg.seq, now)
         verdict = admit_state(self.gate, msg, trusted)
         if verdict is Admission.DROP:
             return
-        now = time.monotonic()
         self._last_state = msg
         self._stale_at = now + self.stale_timeout_s
+        if self._stale_pending:  # the stream resumed: the gap was a safety event
+            self.counters["stale_commands"] += self._stale_pending
+            self.counters["safe_commands"] += self._stale_pending
+            self._stale_pending = 0
         if verdict is Admission.UNSAFE:
             self._compute(msg, _NAN_EDO, 0.0, 0.0, FLAG_INVALID_STATE)
             return
@@ -118,6 +131,7 @@ class ControllerNode(ElhsNode):
             self._use(*pair)
 
     def on_estimate(self, msg: ObserverEstimate, trusted: bool) -> None:
+        self.mark("estimate_in", msg.state_seq, time.monotonic())
         if not trusted:
             self.counters["untrusted_estimates"] += 1
             return
@@ -146,15 +160,26 @@ class ControllerNode(ElhsNode):
         self._last_seq = max(self._last_seq, seq)
         self._join.done(seq)
 
-    def _publish(self, out: ControlOutput, seq: int, state: CylinderState) -> None:
+    def _publish(
+        self, out: ControlOutput, seq: int, state: CylinderState, stale: bool = False
+    ) -> None:
         stamp = state.header.stamp
         fill_command(self._cmd, out, seq, stamp, self.controller_name)
+        if not stale:
+            self.mark("compute_done", seq, time.monotonic())
+        if self.local_command_sink is not None:
+            self.local_command_sink(self._cmd)
         fill_status(self._status, out, seq, stamp, self.controller_name, self.trajectory_name)
         self.send(self.cmd_pub, self._cmd)
+        if not stale:
+            self.mark("command_out", seq, time.monotonic())
         self.send(self.status_pub, self._status)
         self.counters["commands"] += 1
         if out.flags & FLAG_SAFE_COMMAND:
-            self.counters["safe_commands"] += 1
+            if stale:
+                self._stale_pending += 1
+            else:
+                self.counters["safe_commands"] += 1
             self.level = WARN
             self.health = "safe command: " + (
                 "stale state" if out.flags & FLAG_STALE_STATE else "invalid input"
@@ -174,7 +199,6 @@ class ControllerNode(ElhsNode):
         state = self._last_state
         if not self.lockstep and state is not None and now >= self._stale_at:
             self._stale_at = now + self.stale_timeout_s
-            self.counters["stale_commands"] += 1
             out = self.controller.compute(
                 state.seq * self.dt_s,
                 state.position_m,
@@ -184,11 +208,15 @@ class ControllerNode(ElhsNode):
                 _NAN_EDO,
                 FLAG_STALE_STATE,
             )
-            self._publish(out, state.seq, state)
+            self._publish(out, state.seq, state, stale=True)
         super().poll(now)
 
     # -- runtime switch ----------------------------------------------------------------------
     def _accept(self, params: SuiteParams, changed: set[str]) -> str | None:
+        with self.critical_lock:
+            return self._try_switch(params)
+
+    def _try_switch(self, params: SuiteParams) -> str | None:
         candidate = make_controller(params)
         limit = float(self.cfg.section(ControllerNodeParams).max_switch_jump_v)
         if self._last_inputs is not None:
@@ -208,6 +236,10 @@ class ControllerNode(ElhsNode):
         return None
 
     def _commit(self, params: SuiteParams) -> None:
+        with self.critical_lock:
+            self._switch(params)
+
+    def _switch(self, params: SuiteParams) -> None:
         if self._candidate is not None:
             self.controller = self._candidate
             self._candidate = None
@@ -219,9 +251,15 @@ class ControllerNode(ElhsNode):
                 f"{self.trajectory_name} (state reset)"
             )
 
+    def stats(self) -> dict[str, Any]:
+        out = super().stats()
+        out["counters"]["stale_commands_after_last_state"] = self._stale_pending
+        return out
+
     def diagnostic_values(self) -> dict[str, Any]:
         return {
             "controller": self.controller_name,
+            "stale_commands_pending": self._stale_pending,
             "trajectory": self.trajectory_name,
             "last_seq": self._last_seq,
             **self.gate.counters,

@@ -17,6 +17,7 @@ differentiator and the EDO (FLAG_RESET).
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -31,7 +32,10 @@ __all__ = ["EdoNode", "main"]
 
 
 class EdoNode(ElhsNode):
-    def __init__(self) -> None:
+    """``subscribe=False``: composed with the plant or bridge in one process, which
+    hands each state over by :meth:`on_local_state` (no ``state`` subscription)."""
+
+    def __init__(self, subscribe: bool = True) -> None:
         super().__init__("edo", ("loop", "model", "differentiator", "observer", "limits"))
         p = self.cfg.params
         self.estimator = make_estimator(p)
@@ -39,9 +43,12 @@ class EdoNode(ElhsNode):
             p.limits, p.loop.period_s, self.common.seq_window, self.common.seq_resync_samples
         )
         self.pub = self.stream_publisher(ObserverEstimate, topics.ESTIMATE)
-        self.control_subscription(
-            CylinderState, topics.STATE, self.on_state, source=self.common.state_source
-        )
+        if subscribe:
+            self.control_subscription(
+                CylinderState, topics.STATE, self.on_state, source=self.common.state_source
+            )
+        else:
+            self._state_guard = self.local_input(topics.STATE, self.common.state_source)
         self._msg = ObserverEstimate()
         # composition: the controller in the same process gets state and estimate by a
         # direct call, before the estimate is published (off the critical path)
@@ -50,7 +57,12 @@ class EdoNode(ElhsNode):
         self.counters.update({"estimates": 0, "invalid_estimates": 0, "resets": 0})
         self.health = "waiting for state"
 
+    def on_local_state(self, msg: CylinderState) -> None:
+        """A state from the plant or bridge in this process (composition)."""
+        self.on_state(msg, self._state_guard.trusted())
+
     def on_state(self, msg: CylinderState, trusted: bool) -> None:
+        self.mark("state_in", msg.seq, time.monotonic())
         if self.local_state_sink is not None:
             self.local_state_sink(msg, trusted)
         verdict = admit_state(self.gate, msg, trusted)
@@ -79,6 +91,7 @@ class EdoNode(ElhsNode):
         if self.local_sink is not None:
             self.local_sink(out, True)
         self.send(self.pub, out)
+        self.mark("estimate_out", msg.seq, time.monotonic())
 
     def diagnostic_values(self) -> dict[str, Any]:
         return dict(self.gate.counters)

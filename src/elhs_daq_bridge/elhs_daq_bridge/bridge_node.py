@@ -30,6 +30,7 @@ from __future__ import annotations
 import contextlib
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +38,7 @@ import can
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
+from elhs_core.errors import ParameterError
 from elhs_core.node_params import BridgeParams
 from elhs_core.plant import Measurement
 from elhs_daq_bridge.bridge_core import ARMED, BridgeCore, Frame, Sample
@@ -58,7 +60,13 @@ __all__ = ["BridgeNode", "main"]
 
 
 class BridgeNode(ElhsNode):
-    def __init__(self) -> None:
+    """``local_commands``: composed with the EDO and controller in one process (real
+    time only): each sample goes to ``local_state_sink`` on the receive thread, under
+    ``self.lock`` (which the composed nodes share), and the controller's command comes
+    back by :meth:`on_local_command` in the same call, so frame in -> valve frame out
+    is one thread and no DDS hop."""
+
+    def __init__(self, local_commands: bool = False) -> None:
         super().__init__("daq_bridge", ("loop", "plant"), (), (BridgeParams,))
         p = self.cfg.params
         b: BridgeParams = self.cfg.section(BridgeParams)
@@ -75,15 +83,23 @@ class BridgeNode(ElhsNode):
             period_s=p.loop.period_s,
             lockstep=self.mode == "lockstep",
         )
-        self.lock = threading.Lock()
+        self.lock = threading.RLock()  # composed: the chain re-enters it on the same thread
         self.state_pub = self.stream_publisher(CylinderState, topics.STATE)
         self.status_pub = self.create_publisher(
             BridgeStatus, topics.BRIDGE_STATUS, topics.diagnostics_qos()
         )
-        self.control_subscription(
-            ValveCommand, topics.COMMAND, self._on_command, source=self.common.command_source
-        )
-        self._cmd_guard = self.source_guards[-1]
+        if local_commands:
+            if self.mode == "lockstep":
+                raise ParameterError(
+                    "mode", self.mode, "the composed critical path runs in realtime only"
+                )
+            self._cmd_guard = self.local_input(topics.COMMAND, self.common.command_source)
+        else:
+            self.control_subscription(
+                ValveCommand, topics.COMMAND, self._on_command, source=self.common.command_source
+            )
+            self._cmd_guard = self.source_guards[-1]
+        self.local_state_sink: Callable[[CylinderState], None] | None = None
         self.create_subscription(Bool, topics.ESTOP, self._on_estop, topics.diagnostics_qos())
         self.create_service(Trigger, "~/start", self._on_start)
         self.create_service(Trigger, "~/arm", self._on_arm)
@@ -219,21 +235,31 @@ class BridgeNode(ElhsNode):
             s.seq, s.seq * self.period_s, s.position_m, s.p1_pa, s.p2_pa, s.supply_pa, s.flags
         )
         fill_state(m, y, s.seq * self.period_ns, 0, s.valve_command_v)
-        self.send(self.state_pub, m)
-        t = time.monotonic()
+        if self.local_state_sink is None:
+            self.send(self.state_pub, m)
+        t = time.monotonic()  # the state is out (composed: handed over next)
         self.frame_to_state_us.append((t - t_frame) * 1e6)
         if self._first_sample_t is None:
             self._first_sample_t = t
         self._last_sample_t = t
         self._sent_at[s.seq] = t
         self._sent_at.pop(s.seq - 200, None)
+        self.mark("state_out", s.seq, t)
+        if self.local_state_sink is not None:  # the critical path first, DDS after
+            self.local_state_sink(m)
+            self.send(self.state_pub, m)
 
-    # -- commands in (executor thread) -------------------------------------------------------
+    # -- commands in (executor thread; composed: the receive thread) ----------------------------
+    def on_local_command(self, msg: ValveCommand) -> None:
+        """A command from the controller in this process (composition)."""
+        self._on_command(msg, self._cmd_guard.trusted())
+
     def _on_command(self, msg: ValveCommand, trusted: bool) -> None:
         now = time.monotonic()
         sent = self._sent_at.get(msg.state_seq)
         if sent is not None and self.mode == "realtime":
             self.latencies_us.append((now - sent) * 1e6)
+            self.mark("command_in", msg.state_seq, now)
         with self.lock:
             if not trusted and self.core.state == ARMED:
                 self._send(self.core.fault("foreign publisher on command"))

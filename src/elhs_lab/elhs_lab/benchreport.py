@@ -90,6 +90,7 @@ CAN_ROWS: list[Row] = [
      "us", US),
     ("bridge_command_to_frame_us_p50", "command received -> valve frame sent, p50", "us", US),
     ("bridge_command_to_frame_us_p99", "command received -> valve frame sent, p99", "us", US),
+    ("can_layout", "process layout (`--compose`)", "", str),
     ("can_exit_status", "exit status of the run", "", str),
     ("can_exit_reasons", "why", "", str),
     ("can_cpu_percent_per_process", "CPU while stepping (100 = one core)", "%", _cpu),
@@ -112,8 +113,16 @@ VARIANT_COLUMNS: list[Row] = [
     ("state_to_command_latency_us_max", "latency max", "us", US),
     ("loop_period_us_p99", "tick p99", "us", US),
     ("fresh_command_ratio", "fresh", "", RATIO),
+    ("cpu_percent_total", "CPU total", "%", _num(1)),
     ("cpu_percent_per_process", "CPU", "%", _cpu),
 ]
+
+SEGMENT_NAMES = {
+    "plant_to_edo": "plant -> EDO",
+    "edo_to_controller": "EDO -> controller",
+    "controller_law": "control law",
+    "controller_to_plant": "controller -> plant",
+}
 
 
 def _table(results: Mapping[str, Any], rows: Sequence[Row]) -> list[str]:
@@ -153,7 +162,7 @@ def render(results: Mapping[str, Any]) -> str:
     ctx = results.get("core_bench_context")
     if isinstance(ctx, Mapping):
         lines += ["", f"Measured with {_context(ctx)}."]
-    lines += ["", "## The node suite (real time, separate processes)", ""]
+    lines += ["", "## The node suite (real time, the default layout)", ""]
     cfg = results.get("suite_bench_config")
     if isinstance(cfg, Mapping):
         lines += [f"Configuration: {_context(cfg)}.", ""]
@@ -167,24 +176,84 @@ def render(results: Mapping[str, Any]) -> str:
             "",
             *can,
         ]
+        others = results.get("can_layouts")
+        if isinstance(others, Mapping) and others:
+            keys = [r for r in CAN_ROWS if r[0].endswith(("_p99", "ratio", "rate_hz"))]
+            head = " | ".join(f"{r[1]} ({r[2]})" if r[2] else r[1] for r in keys)
+            lines += ["", "Beside it, the other layouts over CAN (10 s each):", ""]
+            lines += [f"| layout | {head} |", "|---" * (len(keys) + 1) + "|"]
+            rows = {results.get("can_layout") or "all": results, **others}
+            for name, v in rows.items():
+                cells = " | ".join(
+                    fmt(v.get(k)) if v.get(k) is not None else "" for k, _, _, fmt in keys
+                )
+                lines.append(f"| {name} | {cells} |")
     other = _table(results, OTHER_ROWS)
     if other:
         lines += ["", "## Tools and totals", "", *other]
+    layouts = results.get("layouts")
+    if isinstance(layouts, Mapping) and layouts:
+        lines += [
+            "",
+            "## Process layouts (`--compose`, 10 s each, same priority)",
+            "",
+            "`none`: a process per node; `control`: EDO + controller in one; `all`: plant,"
+            " EDO and controller in one with direct hand-over (the real-time default).",
+            "",
+            *_variant_table(layouts, "layout"),
+            "",
+            "Where the time from state k to command k goes (`elhs_lab.latency`: p50 / p99"
+            " of each segment in us; a command is late when it reaches the plant after the"
+            " next tick), and which segment was the largest in each late command:",
+            "",
+            *_trace_table(layouts),
+        ]
     variants = results.get("suite_variants")
     if isinstance(variants, Mapping) and variants:
         lines += [
             "",
             "Other configurations (`python -m elhs_bringup.bench --variants`, 10 s each):",
+            "",
+            *_variant_table(variants, "configuration"),
         ]
-        head = " | ".join(f"{c[1]} ({c[2]})" if c[2] else c[1] for c in VARIANT_COLUMNS)
-        lines += ["", f"| configuration | {head} |", "|---" * (len(VARIANT_COLUMNS) + 1) + "|"]
-        for name, v in variants.items():
-            cells = " | ".join(
-                fmt(v.get(key)) if v.get(key) is not None else ""
-                for key, _, _, fmt in VARIANT_COLUMNS
-            )
-            lines.append(f"| {name} | {cells} |")
     return "\n".join(lines) + "\n"
+
+
+def _variant_table(variants: Mapping[str, Any], first: str) -> list[str]:
+    head = " | ".join(f"{c[1]} ({c[2]})" if c[2] else c[1] for c in VARIANT_COLUMNS)
+    out = [f"| {first} | {head} |", "|---" * (len(VARIANT_COLUMNS) + 1) + "|"]
+    for name, v in variants.items():
+        cells = " | ".join(
+            fmt(v.get(key)) if v.get(key) is not None else "" for key, _, _, fmt in VARIANT_COLUMNS
+        )
+        out.append(f"| {name} | {cells} |")
+    return out
+
+
+def _trace_table(layouts: Mapping[str, Any]) -> list[str]:
+    names = list(SEGMENT_NAMES)
+    head = " | ".join(SEGMENT_NAMES[n] for n in names)
+    out = [
+        f"| layout | late commands | {head} | largest in the late ones |",
+        "|---" * (len(names) + 3) + "|",
+    ]
+    for layout, v in layouts.items():
+        tr = v.get("trace") if isinstance(v, Mapping) else None
+        if not isinstance(tr, Mapping) or "segments_us" not in tr:
+            continue
+        seg = tr["segments_us"]
+        cells = " | ".join(
+            f"{US(seg[n].get('p50'))} / {US(seg[n].get('p99'))}" if seg.get(n) else ""
+            for n in names
+        )
+        share = tr.get("largest_segment_of_late") or {}
+        late = ", ".join(
+            f"{SEGMENT_NAMES[n]} {100 * share[n]:.0f} %" for n in names if share.get(n)
+        )
+        out.append(
+            f"| {layout} | {tr['late_commands']} of {tr['samples']} | {cells} | {late or '-'} |"
+        )
+    return out
 
 
 def write(results: Mapping[str, Any], path: Path) -> None:

@@ -205,13 +205,17 @@ def format_summary(s: dict[str, Any]) -> str:
         label = "loop rate           " if s.get("mode") == "realtime" else "samples per wall s  "
         lines.append(f"  {label} {t['loop_rate_hz']:.2f} Hz")
     if "state_to_command_latency_us_p99" in t:
-        lines.append(
+        line = (
             "  latency p50/p99/max  "
             f"{t['state_to_command_latency_us_p50']:.0f} / "
             f"{t['state_to_command_latency_us_p99']:.0f} / "
-            f"{t['state_to_command_latency_us_max']:.0f} us; period p99 "
-            f"{t['loop_period_us_p99']:.0f} us; fresh {t['fresh_command_ratio']:.4f}"
+            f"{t['state_to_command_latency_us_max']:.0f} us"
         )
+        if "loop_period_us_p99" in t:  # the simulator's ticks (over CAN: the emulator's)
+            line += f"; period p99 {t['loop_period_us_p99']:.0f} us"
+        if "fresh_command_ratio" in t:
+            line += f"; fresh {t['fresh_command_ratio']:.4f}"
+        lines.append(line)
     if s.get("cpu_percent"):
         lines.append(
             "  CPU                  "

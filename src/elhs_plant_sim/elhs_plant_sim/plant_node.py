@@ -35,12 +35,14 @@ what the valve had.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from typing import Any
 
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from elhs_core.assembly import make_plant
+from elhs_core.errors import ParameterError
 from elhs_core.node_params import PlantSimParams
 from elhs_core.valve_side import (
     FLAG_COMMAND_REFUSED,
@@ -58,7 +60,11 @@ __all__ = ["PlantSimNode", "main"]
 
 
 class PlantSimNode(ElhsNode):
-    def __init__(self) -> None:
+    """``local_commands``: composed with the controller in one process (real time
+    only), which hands each command over by :meth:`on_local_command`; each sample
+    goes to ``local_state_sink`` before it is published."""
+
+    def __init__(self, local_commands: bool = False) -> None:
         super().__init__("plant_sim", ("loop", "model", "plant"), (), (PlantSimParams,))
         p = self.cfg.params
         ps: PlantSimParams = self.cfg.section(PlantSimParams)
@@ -80,10 +86,18 @@ class PlantSimNode(ElhsNode):
         self.clock_pub = (
             self.stream_publisher(Clock, topics.CLOCK, required=False) if self.lockstep else None
         )
-        self.control_subscription(
-            ValveCommand, topics.COMMAND, self._on_command, source=self.common.command_source
-        )
-        self._cmd_guard = self.source_guards[-1]
+        if local_commands:
+            if self.lockstep:
+                raise ParameterError(
+                    "mode", self.mode, "the composed critical path runs in realtime only"
+                )
+            self._cmd_guard = self.local_input(topics.COMMAND, self.common.command_source)
+        else:
+            self.control_subscription(
+                ValveCommand, topics.COMMAND, self._on_command, source=self.common.command_source
+            )
+            self._cmd_guard = self.source_guards[-1]
+        self.local_state_sink: Callable[[CylinderState], None] | None = None
         self.create_service(Trigger, "~/start", self._on_start)
         self._state = CylinderState()
         self._truth = PlantGroundTruth()
@@ -141,19 +155,22 @@ class PlantSimNode(ElhsNode):
         stamp = y.seq * self.period_ns
         applied = self._applied
         fill_state(self._state, y, stamp, applied.flags, applied.voltage_v)
-        if self.clock_pub is not None:
-            set_stamp(self._clock_msg.clock, stamp)
-            self.send(self.clock_pub, self._clock_msg)
-        self.send(self.state_pub, self._state)
         self.k = y.seq
         self.valve.published(y.seq)
         self._published_at = time.monotonic()
         if not self.lockstep and self.record_latency:
             self._sent_at[y.seq] = self._published_at
             self._sent_at.pop(y.seq - 200, None)
+            self.mark("state_out", y.seq, self._published_at)
+        if self.local_state_sink is not None:  # the critical path first, DDS after
+            self.local_state_sink(self._state)
+        if self.clock_pub is not None:
+            set_stamp(self._clock_msg.clock, stamp)
+            self.send(self.clock_pub, self._clock_msg)
+        self.send(self.state_pub, self._state)
         if self.publish_truth:
             fill_truth(self._truth, plant.truth(), stamp)
-            if self.lockstep:
+            if self.lockstep or self.local_state_sink is not None:  # composed: it is in
                 self.send(self.truth_pub, self._truth)
             else:  # off the state -> command path: sent once the command is in
                 self._truth_due = True
@@ -174,6 +191,10 @@ class PlantSimNode(ElhsNode):
     def _intruded(self) -> bool:
         return bool(self._cmd_guard.present)
 
+    def on_local_command(self, msg: ValveCommand) -> None:
+        """A command from the controller in this process (composition)."""
+        self._on_command(msg, self._cmd_guard.trusted())
+
     def _on_command(self, msg: ValveCommand, trusted: bool) -> None:
         now = time.monotonic()
         if not self.running:
@@ -192,6 +213,7 @@ class PlantSimNode(ElhsNode):
             sent = self._sent_at.get(seq)
             if sent is not None:
                 self.latencies_us.append((now - sent) * 1e6)
+                self.mark("command_in", seq, now)
         if taken and seq == self.k:
             self._flush_truth()
 

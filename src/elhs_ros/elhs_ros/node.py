@@ -24,6 +24,7 @@ SCHED_FIFO priority N, set before ``rclpy.init`` so the DDS threads inherit it.
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import json
 import os
@@ -88,6 +89,14 @@ class ElhsNode(Node):
         self.level = OK
         self.health = "starting"
         self.stop_requested = False
+        # composition: a node whose inputs may arrive on another thread (a direct call
+        # from the CAN bridge's receive thread) shares that thread's lock; the loop
+        # holds it around this node's poll
+        self.critical_lock: contextlib.AbstractContextManager[Any] = contextlib.nullcontext()
+        # real time: when each sample passed each point of the loop (monotonic s), in
+        # the stats file as "trace" (elhs_lab.latency reads it: where late commands wait)
+        self.tracing = self.mode == "realtime"
+        self._trace: dict[str, tuple[list[int], list[float]]] = {}
         self._diag_pub = self.create_publisher(
             DiagnosticArray, topics.DIAGNOSTICS, topics.diagnostics_qos()
         )
@@ -137,11 +146,19 @@ class ElhsNode(Node):
         )
         key[0] = f"undecodable {sub.topic_name}"
         if source is not None:
-            guard = SourceGuard(self, sub, self.resolve_source(source))
+            guard = SourceGuard.for_subscription(self, sub, self.resolve_source(source))
             self.source_guards.append(guard)
         if required:
             self.required.append(sub)
         return sub
+
+    def local_input(self, topic: str, source: str) -> SourceGuard:
+        """A control input handed over by a direct call from ``source`` in this process
+        (composition) instead of a subscription: the guard that tells, per message,
+        whether ``source`` is still the only publisher on ``topic`` (same rule)."""
+        guard = SourceGuard.for_topic(self, topic, self.resolve_source(source))
+        self.source_guards.append(guard)
+        return guard
 
     def resolve_source(self, name: str) -> str:
         """A source node name as a fully qualified name (relative: in this namespace)."""
@@ -153,6 +170,15 @@ class ElhsNode(Node):
     def send(self, pub: Any, msg: Any) -> None:
         pub.publish(msg)
         self.sent[pub.topic_name] += 1
+
+    def mark(self, event: str, seq: int, t_s: float) -> None:
+        """Sample ``seq`` passed ``event`` at monotonic time ``t_s`` (real time only)."""
+        if self.tracing:
+            trace = self._trace.get(event)
+            if trace is None:
+                trace = self._trace[event] = ([], [])
+            trace[0].append(seq)
+            trace[1].append(t_s)
 
     def count(self, name: str, n: int = 1) -> None:
         self.counters[name] = self.counters.get(name, 0) + n
@@ -196,6 +222,7 @@ class ElhsNode(Node):
             "foreign_publishers": {
                 g.topic: sorted(g.foreign) for g in self.source_guards if g.foreign
             },
+            "trace": {k: {"seq": v[0], "t_s": v[1]} for k, v in self._trace.items()},
         }
 
     # -- diagnostics ---------------------------------------------------------------
@@ -308,7 +335,8 @@ def spin_nodes(make_nodes: Callable[[], list[ElhsNode]], argv: Sequence[str] | N
             executor.spin_once(timeout_sec=max(0.0, wait - WAKE_MARGIN_S))
             now = time.monotonic()
             for node in nodes:
-                node.poll(now)
+                with node.critical_lock:
+                    node.poll(now)
         for node in nodes:
             node.on_stop(spin_once)
         cycles = gc.collect()

@@ -12,11 +12,15 @@ The matched-publisher count of the subscription is read on every message (cheap,
 and DDS matches a writer before it accepts its data, so no message of a new
 publisher can be taken before the count shows it); the graph (node names) is asked
 only when that count changes, and again while a publisher's node is still unknown.
+A node fed by a direct call from a node in its own process (composition) has no
+subscription on that topic: its guard counts the topic's publishers in the graph
+instead (:meth:`SourceGuard.for_topic`), so the policy is the same.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from typing import Any
 
 from rclpy.node import Node
@@ -40,10 +44,12 @@ stays unnamed this long (else every start-up could report a false intruder)."""
 class SourceGuard:
     """Checks that ``topic`` has exactly one publisher: the node ``source`` (FQN)."""
 
-    def __init__(self, node: Node, subscription: Any, source_fqn: str) -> None:
+    def __init__(
+        self, node: Node, topic: str, source_fqn: str, publisher_count: Callable[[], int]
+    ) -> None:
         self.node = node
-        self.subscription = subscription
-        self.topic = subscription.topic_name
+        self.topic = topic
+        self.publisher_count = publisher_count
         self.source = source_fqn
         self._count = -1
         self._trusted = False
@@ -54,9 +60,20 @@ class SourceGuard:
         self.intrusions = 0  # times a foreign publisher appeared
         self.untrusted_messages = 0
 
+    @classmethod
+    def for_subscription(cls, node: Node, subscription: Any, source_fqn: str) -> SourceGuard:
+        """The publishers ``subscription`` has matched."""
+        return cls(node, subscription.topic_name, source_fqn, subscription.get_publisher_count)
+
+    @classmethod
+    def for_topic(cls, node: Node, topic: str, source_fqn: str) -> SourceGuard:
+        """No subscription (a composed node fed by a direct call): the graph's publishers."""
+        resolved = node.resolve_topic_name(topic)
+        return cls(node, resolved, source_fqn, lambda: int(node.count_publishers(resolved)))
+
     def trusted(self) -> bool:
         """Whether the message just received may be used (call once per message)."""
-        n = self.subscription.get_publisher_count()
+        n = self.publisher_count()
         if n != self._count or not self._known:
             self._verify(n)
         trusted = self._trusted and time.monotonic() >= self._quarantine_until
@@ -66,7 +83,7 @@ class SourceGuard:
 
     def refresh(self) -> None:
         """Re-read the graph (for the periodic diagnostics)."""
-        self._verify(self.subscription.get_publisher_count())
+        self._verify(self.publisher_count())
 
     def _verify(self, count: int) -> None:
         self._count = count
@@ -100,7 +117,7 @@ class SourceGuard:
     @property
     def settled(self) -> bool:
         """Every publisher's node is known (the orchestrator starts a run only then)."""
-        self._verify(self.subscription.get_publisher_count())
+        self._verify(self.publisher_count())
         return self._known
 
     @property
