@@ -31,7 +31,7 @@ SIM_ARGS = --controller $(CONTROLLER) --trajectory $(TRAJECTORY) --duration $(DU
 RUN_ARGS = --controller $(CONTROLLER) --trajectory $(TRAJECTORY) --duration $(DURATION) \
 	--preset $(PRESET) --mode $(MODE) --out $(RUNS) $(if $(COMPOSE),--compose $(COMPOSE)) --plant $(PLANT)
 
-.PHONY: help setup run sim test lint bench tune compare analyze lock clean distclean
+.PHONY: help setup run sim test lint bench profile tune compare analyze lock clean distclean
 
 help:
 	@echo "make setup   create/refresh .venv and build src/ with colcon (idempotent)"
@@ -44,6 +44,8 @@ help:
 	@echo "make lint    ruff check, ruff format --check, mypy (strict) on elhs_core and the ROS packages"
 	@echo "make test    lint, then pytest tests/"
 	@echo "make bench   benchmarks -> results/bench.json, docs/benchmarks-results.md"
+	@echo "make profile where the CPU of a real-time run goes (py-spy, per thread) -> results/cpu_profile.json,"
+	@echo "             docs/cpu-profile.md"
 	@echo "make analyze BAGS=\"runs/a runs/b\"  metrics, figures, tables and one HTML report of bags"
 	@echo "make lock    regenerate requirements/lock.txt from requirements/ros-jazzy.txt"
 	@echo "make clean   remove build/ install/ log/ (keeps .venv); distclean: also .venv"
@@ -94,6 +96,11 @@ bench: $(SETUP_STAMP)
 	@echo "==> bench: node suite in real time -> results/bench.json, docs/benchmarks-results.md"
 	$(WITH_ENV) python -m elhs_bringup.bench --out results/bench.json \
 		--markdown docs/benchmarks-results.md
+
+profile: $(SETUP_STAMP)
+	@echo "==> profile: CPU per process, thread and code of a real-time run -> results/cpu_profile.json"
+	$(WITH_ENV) python -m elhs_bringup.profile --out results/cpu_profile.json \
+		--markdown docs/cpu-profile.md
 
 tune: $(SETUP_STAMP)
 	@echo "==> tune: every controller, same method and budget (2 x BUDGET runs each, dask) -> config/tuned_gains.yaml, results/tuning.json"

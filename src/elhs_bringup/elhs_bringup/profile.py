@@ -1,0 +1,297 @@
+"""Where the CPU of a real-time run goes: ``python -m elhs_bringup.profile`` (``make profile``).
+
+Starts one real-time run (:mod:`elhs_bringup.run`, ``--compose`` as given), and in
+the middle of it, for ``--sample-s`` seconds, measures each of its processes two ways:
+
+* per thread, from ``/proc/<pid>/task/*/stat``: the CPU of the Python main thread
+  (the executor and the nodes) against the threads Fast DDS and python-can start
+  (receive, event, notifier threads), in % of one core;
+* the main thread's Python stacks, sampled by py-spy (``--nonblocking``, so the
+  process is not paused): the share of the samples whose innermost frame is in each
+  category (``CATEGORIES``), and the innermost frames that take most. Time inside a
+  C extension shows as the Python line that called it (``Publisher.publish``,
+  ``executor.spin_once``).
+
+Writes ``results/cpu_profile.json`` and, with ``--markdown``, a page
+(``docs/cpu-profile.md``). py-spy needs to attach to the processes (ptrace); where
+the system refuses, the JSON says so and the per-thread numbers are still measured.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections import Counter
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from elhs_bringup.run import COMPOSE, workspace_root
+from elhs_lab.revision import git_revision
+
+__all__ = ["CATEGORIES", "categorize", "main"]
+
+# (category, substrings of a py-spy frame "function (file:line)"), first match wins
+CATEGORIES: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("rclpy publish (serialization + DDS write, native)", ("Publisher.publish",)),
+    (
+        "executor wait and dispatch, DDS take and decode (native, in spin_once)",
+        ("spin_nodes (elhs_ros/node.py", "spin_once", "Subscription.handle"),
+    ),
+    (
+        "graph queries (source guards, readiness)",
+        ("count_publishers", "_count_publishers_or_subscribers", "expand_topic_name",
+         "get_publisher_count", "get_subscription_count", "get_publishers_info"),
+    ),
+    ("the algorithms (elhs_core: plant, EDO, controller)", ("elhs_core/",)),
+    ("message conversion (elhs_ros.convert)", ("elhs_ros/convert.py",)),
+    ("bag writing (mcap, elhs_lab.bag)", ("mcap/", "elhs_lab/bag.py", "recorder.py")),
+    ("CAN frames (python-can, cantools, the bridge)", ("can/", "cantools/", "elhs_daq_bridge/")),
+    ("node logic (elhs_ros, nodes)", ("elhs_",)),
+)  # fmt: skip
+
+
+def categorize(frame: str) -> str:
+    for name, keys in CATEGORIES:
+        if any(k in frame for k in keys):
+            return name
+    return "other Python"
+
+
+def _children(pid: int) -> dict[int, str]:
+    """Every descendant process of ``pid``: pid -> a short name from its command line."""
+    parents: dict[int, int] = {}
+    names: dict[int, str] = {}
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            stat = (d / "stat").read_text()
+            cmd = (d / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        parents[int(d.name)] = int(stat.rsplit(")", 1)[1].split()[1])
+        names[int(d.name)] = _program(cmd)
+    out: dict[int, str] = {}
+    frontier = [pid]
+    while frontier:
+        p = frontier.pop()
+        for child, parent in parents.items():
+            if parent == p and child not in out:
+                out[child] = names[child]
+                frontier.append(child)
+    return out
+
+
+def _program(cmd: list[bytes]) -> str:
+    args = [a.decode(errors="replace") for a in cmd if a]
+    if "-m" in args:
+        return args[args.index("-m") + 1].rsplit(".", 1)[-1]
+    for a in args:
+        if "/lib/" in a:
+            return Path(a).name
+    return Path(args[0]).name if args else "?"
+
+
+def _thread_cpu(pid: int) -> dict[str, float]:
+    """CPU seconds per thread name (threads of the same name summed)."""
+    out: dict[str, float] = {}
+    tick = os.sysconf("SC_CLK_TCK")
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            stat = (task / "stat").read_text()
+        except OSError:
+            continue
+        name = stat[stat.index("(") + 1 : stat.rindex(")")]
+        fields = stat.rsplit(")", 1)[1].split()
+        label = "main (Python)" if task.name == str(pid) else name
+        out[label] = out.get(label, 0.0) + (int(fields[11]) + int(fields[12])) / tick
+    return out
+
+
+def _aggregate(raw: Path) -> dict[str, Any]:
+    leaf: Counter[str] = Counter()
+    total = 0
+    for line in raw.read_text().splitlines():
+        stack, _, n = line.rpartition(" ")
+        if not stack:
+            continue
+        count = int(n)
+        total += count
+        leaf[stack.split(";")[-1]] += count
+    cats: Counter[str] = Counter()
+    for frame, k in leaf.items():
+        cats[categorize(frame)] += k
+    return {
+        "samples": total,
+        "categories": {k: round(v / total, 4) for k, v in cats.most_common()} if total else {},
+        "top_frames": [[f, round(k / total, 4)] for f, k in leaf.most_common(8)] if total else [],
+    }
+
+
+def profile(duration_s: float, sample_s: float, compose: str, rate_hz: int) -> dict[str, Any]:
+    py_spy = shutil.which("py-spy")
+    env = dict(os.environ)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    with tempfile.TemporaryDirectory() as tmp:
+        run = subprocess.Popen(
+            [
+                sys.executable, "-m", "elhs_bringup.run", "--mode", "realtime",
+                "--compose", compose, "--duration", str(duration_s), "--quiet",
+                "--out", str(Path(tmp) / "runs"),
+            ],
+            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+            start_new_session=True,
+        )  # fmt: skip
+        try:
+            procs: dict[int, str] = {}
+            run_dir: list[Path] = []
+            end = time.monotonic() + 60.0
+            while time.monotonic() < end and run.poll() is None:
+                run_dir = list((Path(tmp) / "runs").glob("*/stats"))
+                # the plant is stepping once the bag has its first chunk of states
+                if run_dir and any(run_dir[0].parent.glob("*.mcap")):
+                    procs = {p: n for p, n in _children(run.pid).items() if n != "py-spy"}
+                    if len(procs) >= 2:
+                        break
+                time.sleep(0.2)
+            time.sleep(min(3.0, duration_s / 4))  # past the start-up
+            cpu0 = {p: _thread_cpu(p) for p in procs}
+            t0 = time.monotonic()
+            spies = {}
+            if py_spy:
+                for p in procs:
+                    out = Path(tmp) / f"{p}.txt"
+                    spies[p] = (
+                        subprocess.Popen(
+                            [
+                                py_spy, "record", "--pid", str(p), "-d", str(int(sample_s)),
+                                "-r", str(rate_hz), "-f", "raw", "-o", str(out), "--nonblocking",
+                            ],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                        ),
+                        out,
+                    )  # fmt: skip
+            time.sleep(sample_s)
+            cpu1 = {p: _thread_cpu(p) for p in procs}
+            wall = time.monotonic() - t0
+            result: dict[str, Any] = {"processes": {}}
+            for p, name in procs.items():
+                threads = {
+                    k: round(100.0 * (v - cpu0[p].get(k, 0.0)) / wall, 1)
+                    for k, v in cpu1[p].items()
+                }
+                entry: dict[str, Any] = {
+                    "cpu_percent": round(sum(threads.values()), 1),
+                    "threads_cpu_percent": dict(sorted(threads.items(), key=lambda kv: -kv[1])),
+                }
+                if p in spies:
+                    proc, out = spies[p]
+                    text, _ = proc.communicate(timeout=sample_s + 30)
+                    if out.exists():
+                        entry["python_main_thread"] = _aggregate(out)
+                    else:
+                        entry["py_spy_error"] = text.strip().splitlines()[-1:] or ["failed"]
+                result["processes"][name] = entry
+            if not py_spy:
+                result["py_spy_error"] = "py-spy not on PATH"
+            text, _ = run.communicate(timeout=duration_s + 120)
+            result["run_exit_status"] = run.returncode
+            return result
+        finally:
+            if run.poll() is None:
+                os.killpg(run.pid, signal.SIGINT)
+                run.wait(timeout=60)
+
+
+def render(out: dict[str, Any]) -> str:
+    """The page of a profile JSON mapping: per layout, per process, per thread."""
+    cfg = out.get("config", {})
+    lines = [
+        "# Where the CPU of a real-time run goes",
+        "",
+        "Generated by `make profile` (`python -m elhs_bringup.profile`) into"
+        " `results/cpu_profile.json`; do not edit by hand. Configuration: "
+        + "; ".join(f"{k} = {cfg[k]}" for k in sorted(cfg))
+        + ".",
+        "",
+    ]
+    for layout in cfg.get("layouts", []):
+        r = out[layout]
+        lines += [
+            f"## Layout `{layout}`: {r['total_cpu_percent']:g} % of one core in total",
+            "",
+        ]
+        for name, p in r.get("processes", {}).items():
+            lines += [
+                f"### {name}: {p['cpu_percent']:g} %",
+                "",
+                "| thread | CPU (%) |",
+                "|---|---|",
+            ]
+            lines += [f"| {t} | {v:g} |" for t, v in p["threads_cpu_percent"].items() if v >= 0.5]
+            main = p.get("python_main_thread")
+            if main and main["samples"]:
+                lines += ["", f"Main thread, {main['samples']} py-spy samples:", ""]
+                lines += ["| innermost frame in | share of samples |", "|---|---|"]
+                lines += [f"| {k} | {100 * v:.1f} % |" for k, v in main["categories"].items()]
+                lines += ["", "| innermost frame | share |", "|---|---|"]
+                lines += [f"| `{f}` | {100 * v:.1f} % |" for f, v in main["top_frames"]]
+            elif p.get("py_spy_error"):
+                lines += ["", f"py-spy: {p['py_spy_error']}"]
+            lines.append("")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="elhs_bringup.profile", description=__doc__.splitlines()[0]
+    )
+    parser.add_argument("--compose", default="all", choices=COMPOSE)
+    parser.add_argument("--duration", type=float, default=15.0, help="the run (s of samples)")
+    parser.add_argument("--sample-s", type=float, default=6.0, help="the measuring window (s)")
+    parser.add_argument("--rate", type=int, default=250, help="py-spy samples per second")
+    parser.add_argument("--out", type=Path, default=Path("results/cpu_profile.json"))
+    parser.add_argument("--markdown", type=Path)
+    args = parser.parse_args(argv)
+    if args.sample_s > args.duration - 6.0:
+        parser.error("--sample-s must leave 6 s of the run for start-up and the end")
+    result: dict[str, Any] = {}
+    for layout in dict.fromkeys((args.compose, "none")):
+        print(f"profile: layout {layout}, {args.duration:g} s real time", flush=True)
+        r = profile(args.duration, args.sample_s, layout, args.rate)
+        r["total_cpu_percent"] = round(sum(p["cpu_percent"] for p in r["processes"].values()), 1)
+        result[layout] = r
+    out = {
+        "config": {
+            "layouts": list(result),
+            "duration_s": args.duration,
+            "sample_s": args.sample_s,
+            "py_spy_rate_hz": args.rate,
+            "controller": "gismc_ppc (the run's default)",
+            "git_revision": git_revision(workspace_root()),
+            "utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        },
+        **result,
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(out, indent=2) + "\n")
+    if args.markdown is not None:
+        args.markdown.parent.mkdir(parents=True, exist_ok=True)
+        args.markdown.write_text(render(out))
+    for layout, r in result.items():
+        print(f"  {layout}: total {r['total_cpu_percent']} % of one core")
+        for name, p in r["processes"].items():
+            print(f"    {name:<22} {p['cpu_percent']:>6} %")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
