@@ -142,3 +142,7 @@
       pulse_start_s: 1.0
       pulse_width_s: 4.0
       value_m: 0.0
+      excitation_f_min_hz: 0.1
+      excitation_f_max_hz: 80.0
+      excitation_lines: 60
+      excitation_ramp_s: 1.0

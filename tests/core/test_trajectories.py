@@ -14,6 +14,7 @@ from elhs_core.trajectories import (
     ChirpTrajectory,
     ConstantTrajectory,
     Eq38Trajectory,
+    ExcitationTrajectory,
     PulseTrajectory,
     SineTrajectory,
     SquareTrajectory,
@@ -222,6 +223,7 @@ def test_factory_classes() -> None:
         "chirp": ChirpTrajectory,
         "pulse": PulseTrajectory,
         "constant": ConstantTrajectory,
+        "excitation": ExcitationTrajectory,
     }
     assert set(TRAJECTORY_NAMES) == set(expected)
     for name, cls in expected.items():

@@ -160,6 +160,29 @@ class SuiteParams:
                 self.differentiator.dt_s,
                 f"must equal the loop period 1 / loop.rate_hz = {self.loop.period_s}",
             )
+        if self.trajectory.name == "excitation":
+            _check_excitation(self)
+
+
+def _check_excitation(p: SuiteParams) -> None:
+    """The excitation's documented limits: its range [r0, r0 + A] inside the stroke, its
+    highest line below a quarter of the control rate."""
+    t = p.trajectory
+    low, high = sorted((t.offset_m, t.offset_m + t.amplitude_m))
+    lo, hi = p.plant.stroke_min_m, p.plant.stroke_max_m
+    if low < lo or high > hi:
+        raise ParameterError(
+            "trajectory.amplitude_m",
+            t.amplitude_m,
+            f"the excitation spans [{low:g}, {high:g}] m from trajectory.offset_m; it must "
+            f"stay within the stroke [{lo:g}, {hi:g}] m (plant.stroke_min_m, stroke_max_m)",
+        )
+    if t.excitation_f_max_hz > 0.25 * p.loop.rate_hz:
+        raise ParameterError(
+            "trajectory.excitation_f_max_hz",
+            t.excitation_f_max_hz,
+            f"must be <= loop.rate_hz / 4 = {0.25 * p.loop.rate_hz:g} Hz",
+        )
 
 
 PRESET_SPEC = schema.Spec("parameter preset: the defaults of every section", choices=PRESETS)

@@ -38,6 +38,16 @@ Shapes (``A`` = ``amplitude_m``, ``r0`` = ``offset_m``):
     ``pulse_start_s + pulse_width_s`` (the pulse used in the paper's simulation).
 ``constant``
     ``value_m`` with zero derivatives (``offset_m`` is not used).
+``excitation``
+    For identification (docs/identification.md): a multisine of up to
+    ``excitation_lines`` equal-amplitude lines, log-spaced harmonics of
+    ``excitation_f_min_hz`` (its period is ``1 / excitation_f_min_hz``) up to
+    ``excitation_f_max_hz``, Schroeder phases refined by iterative clipping to lower the
+    crest factor, scaled to ``A`` peak-to-peak. It fades in over ``excitation_ramp_s``
+    with the smoothstep below: :math:`r = r_0 + w(t) (A/2 + m(t))`, so it stays within
+    ``[r0, r0 + A]`` (within 0.2 % of A, the peak search's grid) and starts at ``r0`` at
+    rest. Run it with the low-gain ``pid``: above the loop's bandwidth the command is
+    about ``kp (r - x)``, a flat spectrum up to ``excitation_f_max_hz``.
 
 Smooth transitions: with ``transition_s > 0`` every jump of ``square`` and ``pulse``
 becomes a move of that duration starting at the jump instant, shaped by
@@ -52,7 +62,11 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import ClassVar
+
+import numpy as np
+import numpy.typing as npt
 
 from elhs_core import schema
 from elhs_core.errors import ParameterError
@@ -63,17 +77,31 @@ __all__ = [
     "ChirpTrajectory",
     "ConstantTrajectory",
     "Eq38Trajectory",
+    "ExcitationTrajectory",
     "PulseTrajectory",
     "SineTrajectory",
     "SquareTrajectory",
     "Trajectory",
     "TrajectoryParams",
+    "excitation_design",
+    "excitation_harmonics",
     "make_trajectory",
 ]
 
-TRAJECTORY_NAMES: tuple[str, ...] = ("square", "sine", "eq38", "chirp", "pulse", "constant")
+TRAJECTORY_NAMES: tuple[str, ...] = (
+    "square",
+    "sine",
+    "eq38",
+    "chirp",
+    "pulse",
+    "constant",
+    "excitation",
+)
 
 Sample = tuple[float, float, float, float]
+MAX_HARMONIC = 20000  # highest line of the excitation / its lowest
+CLIP_ITERATIONS = 100  # crest-factor iterations of the excitation
+CLIP_LEVEL = 1.2  # the excitation's clipping level, in RMS
 
 _TWO_PI = 2.0 * math.pi
 
@@ -124,6 +152,23 @@ class TrajectoryParams:
     pulse_start_s: float = param(1.0, "pulse: rise instant", "s", ge=0, runtime=True)
     pulse_width_s: float = param(4.0, "pulse: duration", "s", gt=0, runtime=True)
     value_m: float = param(0.0, "constant: the value", "m", runtime=True)
+    excitation_f_min_hz: float = param(
+        0.1,
+        "excitation: lowest line, and 1 / the multisine's period",
+        "Hz",
+        ge=0.01,
+        le=100.0,
+        runtime=True,
+    )
+    excitation_f_max_hz: float = param(
+        80.0, "excitation: highest line", "Hz", gt=0, le=1000.0, runtime=True
+    )
+    excitation_lines: int = param(
+        60, "excitation: number of log-spaced lines (at most)", ge=1, le=400, runtime=True
+    )
+    excitation_ramp_s: float = param(
+        1.0, "excitation: fade-in from r0 at rest", "s", gt=0, runtime=True
+    )
 
     def __post_init__(self) -> None:
         """The declarations' checks, then the limits on ``transition_s`` that depend on
@@ -134,6 +179,18 @@ class TrajectoryParams:
         if f1 < f0:
             raise ParameterError(
                 "trajectory.chirp_f1_hz", self.chirp_f1_hz, f"must be >= chirp_f0_hz ({f0})"
+            )
+        if self.excitation_f_max_hz <= self.excitation_f_min_hz:
+            raise ParameterError(
+                "trajectory.excitation_f_max_hz",
+                self.excitation_f_max_hz,
+                f"must be > excitation_f_min_hz ({self.excitation_f_min_hz})",
+            )
+        if self.excitation_f_max_hz / self.excitation_f_min_hz > MAX_HARMONIC:
+            raise ParameterError(
+                "trajectory.excitation_f_max_hz",
+                self.excitation_f_max_hz,
+                f"must be <= {MAX_HARMONIC} x excitation_f_min_hz ({self.excitation_f_min_hz})",
             )
         if self.name == "square":
             limit = min(duty, 1.0 - duty) * period
@@ -398,6 +455,102 @@ class ConstantTrajectory(Trajectory):
         return (self._value, 0.0, 0.0, 0.0)
 
 
+def excitation_harmonics(f_min_hz: float, f_max_hz: float, lines: int) -> tuple[int, ...]:
+    """Harmonics of ``f_min_hz`` of the excitation: ``lines`` log-spaced ones from 1 to
+    ``f_max_hz / f_min_hz``, duplicates at the low end dropped."""
+    k_max = max(1, math.floor(f_max_hz / f_min_hz + 1e-9))
+    grid = np.round(np.logspace(0.0, math.log10(k_max), lines)) if lines > 1 else [k_max]
+    return tuple(int(k) for k in np.unique(np.asarray(grid, dtype=np.int64)))
+
+
+@lru_cache(maxsize=16)
+def excitation_design(
+    f_min_hz: float, f_max_hz: float, lines: int
+) -> tuple[tuple[int, ...], tuple[float, ...], float, float]:
+    """(harmonics, phases, max, min) of the unit-amplitude multisine sum cos(k w0 t + phi).
+
+    Schroeder phases phi_i = -pi i (i - 1) / n, then iterative clipping at ``CLIP_LEVEL``
+    times the RMS with the amplitudes re-imposed (Van der Ouderaa et al., 1988), keeping
+    the phases of the lowest crest factor (2.5 for the 49 lines of the defaults, 4.5 with
+    Schroeder's alone). Max and min are taken on 40 samples per period of the highest
+    line.
+    """
+    ks = np.array(excitation_harmonics(f_min_hz, f_max_hz, lines))
+    n = ks.size
+    size = 1 << max(8, math.ceil(math.log2(40 * int(ks[-1]))))
+    phases = -math.pi * np.arange(n) * np.arange(1, n + 1) / n
+
+    def signal(phi: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        spec = np.zeros(size // 2 + 1, dtype=np.complex128)
+        spec[ks] = np.exp(1j * phi) * (size / 2)
+        return np.fft.irfft(spec, size)
+
+    rms = math.sqrt(n / 2.0)
+    best, best_peak = phases, math.inf
+    for _ in range(CLIP_ITERATIONS if n > 2 else 1):
+        x = signal(phases)
+        peak = float(np.max(np.abs(x)))
+        if peak < best_peak:
+            best, best_peak = phases, peak
+        clipped = np.clip(x, -CLIP_LEVEL * rms, CLIP_LEVEL * rms)
+        phases = np.angle(np.fft.rfft(clipped)[ks])
+    x = signal(best)
+    return tuple(ks.tolist()), tuple(best.tolist()), float(x.max()), float(x.min())
+
+
+class ExcitationTrajectory(Trajectory):
+    """The identification multisine ``r0 + w(t) (A/2 + m(t))`` (see the module docstring)."""
+
+    __slots__ = ("_amp", "_base", "_half", "_offset", "_omega", "_period", "_phase", "_ramp")
+
+    def __init__(self, params: TrajectoryParams) -> None:
+        super().__init__(params)
+        p = params
+        ks, phases, top, bottom = excitation_design(
+            p.excitation_f_min_hz, p.excitation_f_max_hz, p.excitation_lines
+        )
+        amp = float(p.amplitude_m)
+        a = amp / (top - bottom)  # per-line amplitude, signed: A < 0 flips
+        self._amp = a
+        self._half = 0.5 * amp
+        self._base = -a * 0.5 * (top + bottom)  # centres m(t) on its mid-range
+        self._offset = float(p.offset_m)
+        self._omega = _TWO_PI * p.excitation_f_min_hz * np.array(ks, dtype=np.float64)
+        self._phase = np.array(phases, dtype=np.float64)
+        self._period = 1.0 / p.excitation_f_min_hz
+        self._ramp = float(p.excitation_ramp_s)
+
+    @property
+    def frequencies_hz(self) -> npt.NDArray[np.float64]:
+        """The lines' frequencies."""
+        return self._omega / _TWO_PI
+
+    def sample(self, t: float) -> Sample:
+        _check_time(t)
+        if t <= 0.0:
+            return (self._offset, 0.0, 0.0, 0.0)
+        w = self._omega
+        arg = w * math.fmod(t, self._period) + self._phase
+        c, s = np.cos(arg), np.sin(arg)
+        a = self._amp
+        g0 = self._half + self._base + a * float(c.sum())
+        wc, ws = w * c, w * s
+        g1 = -a * float(ws.sum())
+        g2 = -a * float((w * wc).sum())
+        g3 = a * float((w * w * ws).sum())
+        if t >= self._ramp:
+            return (self._offset + g0, g1, g2, g3)
+        tau = self._ramp
+        k0, k1, k2, k3 = _smooth(t / tau)
+        k1, k2, k3 = k1 / tau, k2 / (tau * tau), k3 / (tau * tau * tau)
+        return (
+            self._offset + k0 * g0,
+            k1 * g0 + k0 * g1,
+            k2 * g0 + 2.0 * k1 * g1 + k0 * g2,
+            k3 * g0 + 3.0 * k2 * g1 + 3.0 * k1 * g2 + k0 * g3,
+        )
+
+
 _CLASSES: dict[str, type[Trajectory]] = {
     "square": SquareTrajectory,
     "sine": SineTrajectory,
@@ -405,6 +558,7 @@ _CLASSES: dict[str, type[Trajectory]] = {
     "chirp": ChirpTrajectory,
     "pulse": PulseTrajectory,
     "constant": ConstantTrajectory,
+    "excitation": ExcitationTrajectory,
 }
 
 
