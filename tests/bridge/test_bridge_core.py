@@ -376,3 +376,48 @@ def test_a_silent_sensor_or_a_bus_off_trips_the_sensor_watchdog_within_its_timeo
     silent_since = last_frame_t["B"] if fault == "silent_sensor" else max(last_frame_t.values())
     assert tripped_at - silent_since <= 0.05 + 0.02, tripped_at - silent_since
     assert emu.counters["frames_sent"] > 100
+
+
+def test_lockstep_loop_survives_duplicated_and_delayed_sensor_frames(
+    rig: dict[str, Any],
+) -> None:
+    """The emulator sends 5 % of its frames twice and holds 5 % back by 2 ms: every
+    second copy is refused as a repeated alive counter (never used twice), a late frame
+    is still used, and every sample is stepped with the command given for it."""
+    bus = rig["bus"]
+    core = make_core(lockstep=True)
+    emu = start_emulator(
+        rig, lockstep=True, steps=300, duplicate=0.05, delay_rate=0.05, delay_ms=2.0, seed=5
+    )
+
+    def send(frames: list[Frame]) -> None:
+        for f in frames:
+            bus.send(can.Message(arbitration_id=f.frame_id, data=f.data, is_extended_id=False))
+
+    send([core.config_frame()])
+    commanded: dict[int, float] = {}
+    published: list[int] = []
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and emu.k < 300:
+        msg = bus.recv(0.05)
+        if msg is None:
+            continue
+        now = time.monotonic()
+        for s in core.on_frame(msg.arbitration_id, bytes(msg.data), now):
+            assert s.flags == 0 or s.seq == 0, s
+            published.append(s.seq)
+            if core.state != ARMED:
+                assert core.arm(now)[0]
+            u = 0.2 * math.sin(0.05 * s.seq)  # within the soft stroke limits
+            commanded[s.seq] = u
+            send(core.on_command(u, s.seq, now, True))
+    assert emu.k == 300, f"stepped {emu.k} of 300"
+    c = core.checker.counters
+    assert emu.counters["duplicated"] > 10 and emu.counters["delayed"] > 10
+    assert c["repeated_counter"] == emu.counters["duplicated"]  # each copy refused
+    assert c["bad_crc"] == 0 and c["counter_jump"] == 0  # a late frame is in order, used
+    assert published == sorted(set(published))  # no sample published twice
+    assert core.counters.get("soft_limit_cuts", 0) == 0
+    applied = {int(k): u for (k, u, _, _) in emu.log}
+    for k in range(300):
+        assert applied[k] == pytest.approx(commanded[k], abs=0.5 * 10 / 32767), k

@@ -42,6 +42,7 @@ from elhs_core.errors import ParameterError
 from elhs_core.node_params import BridgeParams
 from elhs_core.plant import Measurement
 from elhs_daq_bridge.bridge_core import ARMED, BridgeCore, Frame, Sample
+from elhs_daq_bridge.bus_link import BusLink
 from elhs_daq_bridge.cia408 import (
     Cia408Config,
     Cia408Master,
@@ -106,12 +107,15 @@ class BridgeNode(ElhsNode):
         self.create_service(Trigger, "~/disarm", self._on_disarm)
         self._state = CylinderState()
         self._status = BridgeStatus()
-        self.bus: can.BusABC | None = None
         self.cia: Cia408Output | None = None
         self.network: Any = None
-        self.notifier: can.Notifier | None = None
-        self._next_reconnect = 0.0
-        self._reopen = False
+        self.link = BusLink(
+            self._open_bus,
+            self._on_frame,
+            self._on_bus_lost,
+            self._on_bus_open,
+            reconnect_period_s=b.reconnect_period_s,
+        )
         self._done_reported = False
         self._next_status = 0.0
         self._next_config = 0.0
@@ -127,24 +131,28 @@ class BridgeNode(ElhsNode):
         self._open()
 
     # -- bus ----------------------------------------------------------------------------
-    def _open(self) -> None:
+    def _open_bus(self) -> can.BusABC:
         b = self.bp
         kwargs: dict[str, Any] = {}
         if b.interface not in ("virtual", "remote", "udp"):
             kwargs["bitrate"] = b.bitrate
             if b.fd:
                 kwargs.update(fd=True, data_bitrate=b.data_bitrate)
-        try:
-            self.bus = open_bus(b.interface, b.channel, **kwargs)
-        except Exception as exc:  # any interface error: report, retry later
-            self.bus = None
+        return open_bus(b.interface, b.channel, **kwargs)
+
+    def _open(self) -> None:
+        if not self.link.open():
             with self.lock:
                 self._send(self.core.bus_error("disconnected"))
             self._log_events()
-            self.get_logger().error(f"CAN interface {b.interface}:{b.channel} not open: {exc}")
-            self._next_reconnect = time.monotonic() + b.reconnect_period_s
-            return
-        self.notifier = can.Notifier(self.bus, [self._on_frame], timeout=0.1)
+            b = self.bp
+            self.get_logger().error(
+                f"CAN interface {b.interface}:{b.channel} not open: {self.link.open_error}"
+                f" (retried every {b.reconnect_period_s:g} s)"
+            )
+
+    def _on_bus_open(self) -> None:
+        """The interface is (back) up: the valve's bring-up, the DAQ's configuration."""
         if self.bp.backend == "canopen":
             self._open_canopen()
         with self.lock:
@@ -154,6 +162,16 @@ class BridgeNode(ElhsNode):
         self._next_config = time.monotonic() + 1.0
         self._log_events()
 
+    def _on_bus_lost(self, cause: str) -> None:
+        """The interface failed (a send or the receive thread): fault, reopen later."""
+        self.count("bus_losses")
+        with self.lock:
+            self.core.bus_error("disconnected")
+        self.get_logger().error(
+            f"CAN interface {self.bp.interface}:{self.bp.channel} lost ({cause}): valve "
+            f"safe, reopened every {self.bp.reconnect_period_s:g} s, disarmed until armed"
+        )
+
     def _open_canopen(self) -> None:
         """The CiA 408 valve on the same bus, sharing its one notifier; configured at
         bring-up (heartbeat consumer, RPDO deadline), left out of the active state."""
@@ -161,8 +179,8 @@ class BridgeNode(ElhsNode):
         deadline_ms = b.output_watchdog_ms
         if self.mode == "lockstep":  # no wall-clock deadline while the loop waits
             deadline_ms = max(deadline_ms, round(b.lockstep_timeout_s * 1000) + 100)
-        assert self.bus is not None
-        self.network = attach_network(self.bus, self.notifier)
+        assert self.link.bus is not None
+        self.network = attach_network(self.link.bus, self.link.notifier)
         master = Cia408Master(
             self.network,
             Cia408Config(
@@ -179,39 +197,27 @@ class BridgeNode(ElhsNode):
             with self.lock:
                 self.core.fault(f"valve: {why}")
 
-    def _close(self) -> None:
+    def _close_canopen(self) -> None:
         if self.cia is not None:
             with contextlib.suppress(Exception):
                 self.cia.master.close()
                 detach_network(self.network, owned=False)
             self.cia = None
-        if self.notifier is not None:
-            self.notifier.stop(timeout=1.0)
-            self.notifier = None
-        if self.bus is not None:
-            with contextlib.suppress(Exception):  # a vanished interface may not shut down
-                self.bus.shutdown()
-            self.bus = None
+
+    def _close(self) -> None:
+        self._close_canopen()
+        self.link.close()
 
     def _send(self, frames: list[Frame]) -> None:
-        bus = self.bus
-        if bus is None:
+        if not self.link.up:
             return
         if self.cia is not None:  # the valve's frames become RPDO + SYNC
             frames = self.cia.route(frames, self.core.state == ARMED)
         for f in frames:
-            try:
-                bus.send(can.Message(arbitration_id=f.frame_id, data=f.data, is_extended_id=False))
-            except Exception as exc:  # can.CanError, a closed socket...
+            msg = can.Message(arbitration_id=f.frame_id, data=f.data, is_extended_id=False)
+            if not self.link.send(msg):  # lost: _on_bus_lost has reported it
                 self.count("send_errors")
-                self.get_logger().error(f"CAN send failed: {exc}")
-                self._bus_lost("disconnected")
                 return
-
-    def _bus_lost(self, kind: str) -> None:
-        self.core.bus_error(kind)
-        self._next_reconnect = time.monotonic() + self.bp.reconnect_period_s
-        self._reopen = True
 
     # -- frames in (notifier thread) -------------------------------------------------------
     def _on_frame(self, msg: can.Message) -> None:
@@ -332,13 +338,10 @@ class BridgeNode(ElhsNode):
                     "foreign publisher on command: " + ", ".join(self._cmd_guard.present)
                 )
             self._send(frames)
-        if self._reopen and now >= self._next_reconnect:
-            self._reopen = False
-            self._close()
-            self._open()
-        elif self.bus is None and now >= self._next_reconnect:
-            self._open()
-        if now >= self._next_config and self.bus is not None:
+        if not self.link.up:
+            self._close_canopen()
+        self.link.poll(now)  # a dead receive thread; the reconnection when due
+        if now >= self._next_config and self.link.up:
             with self.lock:
                 self._send([self.core.config_frame()])
             self._next_config = now + 1.0
