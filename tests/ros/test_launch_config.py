@@ -58,6 +58,7 @@ def test_launch_file_starts_installed_executables_with_the_config() -> None:
         "edo",
         "controller",
         "edo_controller",
+        "critical_path_sim",
     }
     for package, exe in pairs:
         assert (Path(get_package_prefix(package)) / "lib" / package / exe).is_file(), exe

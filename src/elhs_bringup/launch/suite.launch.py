@@ -2,7 +2,7 @@
 
     ros2 launch elhs_bringup suite.launch.py
     ros2 launch elhs_bringup suite.launch.py preset:=paper controller:=pid \
-        trajectory:=square mode:=realtime compose:=true
+        trajectory:=square mode:=realtime compose:=control
 
 The same executables and parameter files as ``make run`` (``python -m
 elhs_bringup.run``): ``config/<preset>.yaml`` (core sections) and ``config/nodes.yaml``
@@ -13,6 +13,10 @@ the end; run ``python -m elhs_lab.summary runs/<run>`` on the bag afterwards.
 For a run spread over hosts, start only some of the nodes on each host with
 ``nodes:=plant_sim`` / ``nodes:=edo,controller,recorder`` and the same
 ``ROS_DOMAIN_ID`` and discovery settings (see README, "Multi-host").
+
+``compose``: as ``make run COMPOSE=``: ``none`` (a process per node), ``control`` (EDO
+and controller in one), ``all`` (plant, EDO and controller in one with direct
+hand-over, real time only); empty: ``all`` in real time, ``none`` in lockstep.
 """
 
 from __future__ import annotations
@@ -44,23 +48,33 @@ def _nodes(context, *args, **kwargs):
     preset = LaunchConfiguration("preset").perform(context)
     namespace = LaunchConfiguration("namespace").perform(context)
     wanted = LaunchConfiguration("nodes").perform(context).split(",")
-    compose = LaunchConfiguration("compose").perform(context).lower() == "true"
+    mode = LaunchConfiguration("mode").perform(context)
+    compose = LaunchConfiguration("compose").perform(context).lower()
+    if not compose:
+        compose = "all" if mode == "realtime" else "none"
+    if compose not in ("none", "control", "all") or (compose == "all" and mode != "realtime"):
+        raise RuntimeError(
+            f"compose:={compose}: none, control or all (all with mode:=realtime only)"
+        )
     overrides = {
-        "mode": LaunchConfiguration("mode").perform(context),
+        "mode": mode,
         "controller.name": LaunchConfiguration("controller").perform(context),
         "trajectory.name": LaunchConfiguration("trajectory").perform(context),
         "loop.duration_s": float(LaunchConfiguration("duration").perform(context)),
     }
     params = [str(cfg / f"{preset}.yaml"), str(cfg / "nodes.yaml"), overrides]
-    programs = [
-        ("elhs_plant_sim", "plant_sim", "plant_sim"),
-        ("elhs_bringup", "recorder", "recorder"),
-    ]
-    if compose:
+    programs = [("elhs_bringup", "recorder", "recorder")]
+    if compose == "all":
+        if {"plant_sim", "edo", "controller"} & set(wanted):
+            programs.append(("elhs_bringup", "critical_path_sim", "plant_sim"))
+            wanted = [*wanted, "plant_sim"]
+    else:
+        programs.append(("elhs_plant_sim", "plant_sim", "plant_sim"))
+    if compose == "control":
         if "edo" in wanted or "controller" in wanted:
             programs.append(("elhs_controller", "edo_controller", "edo"))
             wanted = [*wanted, "edo"]
-    else:
+    elif compose == "none":
         programs += [
             ("elhs_controller", "edo", "edo"),
             ("elhs_controller", "controller", "controller"),
@@ -86,7 +100,7 @@ def generate_launch_description() -> LaunchDescription:
         ("trajectory", "sine", "trajectory.name: square, sine, eq38, chirp, pulse, constant"),
         ("duration", "10.0", "loop.duration_s: seconds of samples the plant runs"),
         ("mode", "lockstep", "lockstep | realtime"),
-        ("compose", "false", "true: EDO and controller in one process (edo_controller)"),
+        ("compose", "", "none | control | all (empty: all in realtime, none in lockstep)"),
         ("namespace", "/elhs", "namespace of every node and topic"),
         ("nodes", ",".join(ALL_NODES), "comma-separated subset to start on this host"),
         ("config_dir", "", "directory of bench.yaml, paper.yaml, nodes.yaml"),
