@@ -27,7 +27,7 @@ VENV_STAMP := .venv/.lock-stamp
 SETUP_STAMP := install/.elhs-colcon-stamp
 BUILD_INPUTS := $(shell scripts/build_inputs.sh)
 SIM_ARGS = --controller $(CONTROLLER) --trajectory $(TRAJECTORY) --duration $(DURATION) \
-	--preset $(PRESET) --out $(OUT)
+	--preset $(PRESET) --out $(OUT) $(if $(PARAMS),--params $(PARAMS))
 RUN_ARGS = --controller $(CONTROLLER) --trajectory $(TRAJECTORY) --duration $(DURATION) \
 	--preset $(PRESET) --mode $(MODE) --out $(RUNS) $(if $(COMPOSE),--compose $(COMPOSE)) --plant $(PLANT)
 
@@ -47,6 +47,8 @@ help:
 	@echo "make profile where the CPU of a real-time run goes (py-spy, per thread) -> results/cpu_profile.json,"
 	@echo "             docs/cpu-profile.md"
 	@echo "make analyze BAGS=\"runs/a runs/b\"  metrics, figures, tables and one HTML report of bags"
+	@echo "make identify BAGS=\"runs/a\"  fit the plant to bags -> results/identify/ (identified.yaml,"
+	@echo "             report); record with TRAJECTORY=excitation CONTROLLER=pid; PARAMS=file for sim/tune"
 	@echo "make lock    regenerate requirements/lock.txt from requirements/ros-jazzy.txt"
 	@echo "make clean   remove build/ install/ log/ (keeps .venv); distclean: also .venv"
 
@@ -104,7 +106,7 @@ profile: $(SETUP_STAMP)
 
 tune: $(SETUP_STAMP)
 	@echo "==> tune: every controller, same method and budget (2 x BUDGET runs each, dask) -> config/tuned_gains.yaml, results/tuning.json"
-	$(WITH_ENV) python -m elhs_lab.cli tune --budget $(or $(BUDGET),160)
+	$(WITH_ENV) python -m elhs_lab.cli tune --budget $(or $(BUDGET),160) $(if $(PARAMS),--params $(PARAMS))
 
 compare: $(SETUP_STAMP)
 	@echo "==> compare: 6 controllers x 4 experiments x 2 gain sets -> results/, docs/results.md"
@@ -113,6 +115,10 @@ compare: $(SETUP_STAMP)
 analyze: $(SETUP_STAMP)
 	@test -n "$(BAGS)" || { echo 'make analyze: give the bags, e.g. make analyze BAGS="runs/a runs/b"'; exit 2; }
 	$(WITH_ENV) python -m elhs_lab.analyze $(BAGS)
+
+identify: $(SETUP_STAMP)
+	@test -n "$(BAGS)" || { echo 'make identify: give the bags, e.g. make identify BAGS="runs/a"'; exit 2; }
+	$(WITH_ENV) python -m elhs_lab.identify $(BAGS) $(if $(PARAMS),--params $(PARAMS))
 
 lock:
 	scripts/update_lock.sh

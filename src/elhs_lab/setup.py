@@ -33,6 +33,7 @@ setup(
             "elhs-bag = elhs_lab.bag:main",
             "elhs-summary = elhs_lab.summary:main",
             "elhs-analyze = elhs_lab.analyze:main",
+            "elhs-identify = elhs_lab.identify:main",
         ],
     },
 )

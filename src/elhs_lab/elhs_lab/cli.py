@@ -115,27 +115,37 @@ def cmd_config(args: argparse.Namespace) -> int:
 
 def cmd_tune(args: argparse.Namespace) -> int:
     from elhs_lab.parallel import engine
-    from elhs_lab.tuning import TUNABLE, tune_all, write_tuning
+    from elhs_lab.tuning import TUNABLE, rig_entries, tune_all, write_tuning
 
     names = args.controllers.split(",") if args.controllers else list(TUNABLE)
     for name in names:
         if name not in TUNABLE:
             raise ParameterError("--controllers", name, "must be among " + ", ".join(TUNABLE))
     budget = 2 * args.budget  # the run at budget B is the first half of this one
+    rig = None
+    out, results_dir, docs = Path(args.out), Path(args.results), Path(args.docs)
+    if args.params:
+        rig = rig_entries(from_mapping(load_params_file(Path(args.params))))
+        # an identified rig's gains go beside its file's results, not over the suite's
+        stem = Path(args.params).stem
+        out = Path(args.results) / f"tune_{stem}" / "tuned_gains.yaml"
+        results_dir = docs = out.parent
+        out.parent.mkdir(parents=True, exist_ok=True)
     with engine(args.workers) as eng:
         print(
             f"tune: {', '.join(names)}; Latin hypercube + Nelder-Mead, {budget} evaluations "
             f"each (convergence check at {args.budget}); {eng.description}"
+            + (f"; rig of {args.params}" if args.params else "")
         )
-        results = tune_all(names, budget, eng, progress=print)
-    write_tuning(results, args.budget, Path(args.out), Path(args.results), Path(args.docs))
+        results = tune_all(names, budget, eng, progress=print, rig=rig)
+    write_tuning(results, args.budget, out, results_dir, docs)
     for n, r in results.items():
         half = r.best_after(args.budget)
         print(
             f"  {n:<10} best {r.cost_mm:8.4f} mm after {r.evaluations} runs, "
             f"{half:8.4f} mm after {args.budget} ({(half - r.cost_mm) / r.cost_mm * 100:5.2f} %)"
         )
-    print(f"tune: wrote {args.out}, {args.results}/tuning.json, {args.docs}/figures/tuning.png")
+    print(f"tune: wrote {out}, {results_dir}/tuning.json, {docs}/figures/tuning.png")
     return 0
 
 
@@ -185,6 +195,11 @@ def make_parser() -> argparse.ArgumentParser:
         default=None,
         help="local dask workers (default: one per core; 0: serial); SCHEDULER= for a cluster",
     )
+    tun.add_argument(
+        "--params",
+        help="tune on the rig of this parameter file (e.g. identified.yaml); writes to "
+        "RESULTS/tune_<file name>/",
+    )
     tun.add_argument("--out", default="config/tuned_gains.yaml")
     tun.add_argument("--results", default="results")
     tun.add_argument("--docs", default="docs")
@@ -200,10 +215,19 @@ def make_parser() -> argparse.ArgumentParser:
         help="local dask workers (default: one per core; 0: serial); SCHEDULER= for a cluster",
     )
     cmp_.set_defaults(func=cmd_compare)
+    sub.add_parser(
+        "identify",
+        help="fit the plant's parameters to bags (elhs-identify; identify --help for its options)",
+    )
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["identify"]:  # its own parser: elhs_lab.identify
+        from elhs_lab.identify import main as identify_main
+
+        return identify_main(argv[1:])
     args = make_parser().parse_args(argv)
     try:
         return int(args.func(args))

@@ -32,7 +32,10 @@ variation (chattering). Without the chattering term the search drove
 more than the PID's for a few micrometres of RMSE. The plants are the nominal
 bench plant and a "margin" plant whose valve gain is 20 % higher, whose mass is
 1.5 times larger and whose valve bandwidth is 45 Hz instead of 60 Hz: without it
-the search drove every controller to the edge of stability. The runs use the
+the search drove every controller to the edge of stability. The margin is relative to
+the plant tuned on: ``make tune PARAMS=identified.yaml`` tunes on the rig of that file
+(:func:`rig_entries`: its model and plant sections and gismc_ppc's valve model) and its
+margin plant. The runs use the
 tuning noise seed (``plant.noise_seed = 2``; the comparison uses seed 1). A
 diverged run costs 1000 mm, plus more the earlier it diverged.
 """
@@ -54,7 +57,7 @@ import yaml
 from scipy.optimize import minimize
 from scipy.stats import qmc
 
-from elhs_core.params import preset
+from elhs_core.params import SuiteParams, flatten, from_mapping, preset, to_mapping
 from elhs_core.runner import run_closed_loop
 from elhs_lab.experiments import EXPERIMENTS, experiment_params
 from elhs_lab.parallel import Engine
@@ -66,6 +69,8 @@ __all__ = [
     "TUNABLE",
     "TuningResult",
     "evaluate",
+    "plants",
+    "rig_entries",
     "start_values",
     "tune",
     "tune_all",
@@ -79,12 +84,35 @@ REFUSED_COST_MM = 10 * DIVERGED_COST_MM
 CHATTER_COST_MM_PER_V_S = 0.002
 COST_SCALE = 0.5
 GLOBAL_PER_DIM = 10
-MARGIN_PLANT = {
+# the margin plant, relative to the plant tuned on (the bench preset's: 1.2, 1.5, 45 Hz)
+MARGIN_FACTORS = {
     "plant.valve_gain_scale": 1.2,
     "plant.mass_scale": 1.5,
-    "plant.spool_natural_frequency_hz": 45.0,
+    "plant.spool_natural_frequency_hz": 0.75,
 }
-PLANTS: tuple[Mapping[str, Any], ...] = ({}, MARGIN_PLANT)
+# what ``make tune PARAMS=file`` takes from the file: the rig (model and plant sections,
+# gismc_ppc's valve model), not its gains, trajectory, loop or noise seed
+RIG_SECTIONS = ("model.", "plant.")
+RIG_KEYS = ("controller.gismc_ppc.valve_bandwidth_hz", "controller.gismc_ppc.valve_damping")
+
+
+def rig_entries(params: SuiteParams) -> dict[str, Any]:
+    """The entries of a parameter set that describe the rig (``make tune PARAMS=``)."""
+    flat = flatten(to_mapping(params))
+    return {
+        k: v
+        for k, v in flat.items()
+        if (k.startswith(RIG_SECTIONS) or k in RIG_KEYS) and k != "plant.noise_seed"
+    }
+
+
+def plants(rig: Mapping[str, Any] | None = None) -> tuple[Mapping[str, Any], ...]:
+    """The two tuning plants: the rig (default the bench preset) and its margin plant."""
+    rig = dict(rig or {})
+    base = flatten(to_mapping(from_mapping({"preset": "bench", **rig})))
+    margin = {k: f * float(base[k]) for k, f in MARGIN_FACTORS.items()}
+    return (rig, {**rig, **margin})
+
 
 # (low, high) of every tuned gain, SI units; searched log-uniformly
 BOUNDS: dict[str, tuple[float, float]] = {
@@ -162,11 +190,13 @@ def start_values(controller: str) -> dict[str, float]:
     return out
 
 
-def _runs(scale: float) -> list[tuple[str, Mapping[str, Any], float]]:
+def _runs(
+    scale: float, rig: Mapping[str, Any] | None = None
+) -> list[tuple[str, Mapping[str, Any], float]]:
     return [
         (e, plant, EXPERIMENTS[e]["loop.duration_s"] * scale)
         for e in EXPERIMENTS
-        for plant in PLANTS
+        for plant in plants(rig)
     ]
 
 
@@ -192,9 +222,13 @@ def run_cost(args: tuple[str, Mapping[str, Any], str, Mapping[str, Any], float, 
 
 
 def _jobs(
-    controller: str, gains: Mapping[str, float], seed: int, scale: float
+    controller: str,
+    gains: Mapping[str, float],
+    seed: int,
+    scale: float,
+    rig: Mapping[str, Any] | None = None,
 ) -> list[tuple[str, Mapping[str, Any], str, Mapping[str, Any], float, int]]:
-    return [(controller, dict(gains), e, p, d, seed) for e, p, d in _runs(scale)]
+    return [(controller, dict(gains), e, p, d, seed) for e, p, d in _runs(scale, rig)]
 
 
 def evaluate(
@@ -203,11 +237,13 @@ def evaluate(
     seed: int = TUNING_SEED,
     scale: float = 1.0,
     engine: Engine | None = None,
+    rig: Mapping[str, Any] | None = None,
 ) -> float:
     """Tuning cost of one gain set (mm): the mean of :func:`run_cost` over the
     experiments and plants. ``scale`` shortens the runs (the tuner uses
-    ``COST_SCALE``)."""
-    return evaluate_many(controller, [gains], seed, scale, engine)[0]
+    ``COST_SCALE``); ``rig``: the plant's entries (:func:`rig_entries`), default the
+    bench preset's."""
+    return evaluate_many(controller, [gains], seed, scale, engine, rig)[0]
 
 
 def evaluate_many(
@@ -216,11 +252,12 @@ def evaluate_many(
     seed: int = TUNING_SEED,
     scale: float = 1.0,
     engine: Engine | None = None,
+    rig: Mapping[str, Any] | None = None,
 ) -> list[float]:
     """:func:`evaluate` of several gain sets, every run submitted at once."""
-    jobs = [job for gains in gain_sets for job in _jobs(controller, gains, seed, scale)]
+    jobs = [job for gains in gain_sets for job in _jobs(controller, gains, seed, scale, rig)]
     costs = (engine or Engine()).map(run_cost, jobs)
-    n = len(_runs(scale))
+    n = len(_runs(scale, rig))
     # summed in a fixed order: the same float result on any engine
     return [sum(costs[i * n : (i + 1) * n]) / n for i in range(len(gain_sets))]
 
@@ -253,6 +290,7 @@ def tune(
     engine: Engine | None = None,
     seed: int = SEARCH_SEED,
     global_per_dim: int = GLOBAL_PER_DIM,
+    rig: Mapping[str, Any] | None = None,
 ) -> TuningResult:
     """Latin hypercube, then Nelder-Mead with restarts, ``budget`` evaluations."""
     names: Sequence[str] = TUNABLE[controller]
@@ -276,7 +314,9 @@ def tune(
     offset = sum(map(ord, controller))  # a stream of its own per controller
     sample = qmc.LatinHypercube(d=dim, seed=seed * 1000 + offset).random(global_per_dim * dim)
     starts = [lo + u * (hi - lo) for u in sample][:budget]
-    values = evaluate_many(controller, [gains_of(x) for x in starts], scale=scale, engine=engine)
+    values = evaluate_many(
+        controller, [gains_of(x) for x in starts], scale=scale, engine=engine, rig=rig
+    )
     for x, value in zip(starts, values, strict=True):
         cache[tuple(np.clip(x, lo, hi).tolist())] = value
         record(x, value)
@@ -287,7 +327,7 @@ def tune(
             return cache[key]
         if len(history) >= budget:
             raise _BudgetSpentError
-        value = evaluate(controller, gains_of(logx), scale=scale, engine=engine)
+        value = evaluate(controller, gains_of(logx), scale=scale, engine=engine, rig=rig)
         cache[key] = value
         record(logx, value)
         return value
@@ -316,7 +356,7 @@ def tune(
             step = 0.1 * (hi - lo)  # converged to the point: start wide again
     i = int(np.argmin(history))
     start = start_values(controller)
-    published = evaluate(controller, start, scale=scale, engine=engine)
+    published = evaluate(controller, start, scale=scale, engine=engine, rig=rig)
     return TuningResult(
         controller,
         start,
@@ -336,6 +376,7 @@ def tune_all(
     scale: float = COST_SCALE,
     progress: Callable[[str], None] | None = None,
     seed: int = SEARCH_SEED,
+    rig: Mapping[str, Any] | None = None,
 ) -> dict[str, TuningResult]:
     """Every controller's search at once, each a sequential stream of evaluations
     submitted to ``engine`` (threads here only wait for it); serial engine: one by one."""
@@ -347,7 +388,7 @@ def tune_all(
                 progress(text)
 
     def one(name: str) -> TuningResult:
-        return tune(name, budget, scale, say, engine, seed)
+        return tune(name, budget, scale, say, engine, seed, rig=rig)
 
     if engine.client is None:
         return {n: one(n) for n in controllers}
