@@ -27,7 +27,7 @@ def main(scenario: str, out: Path) -> int:
     mapping["controller.name"] = "pid"
     params = from_mapping(mapping)
     node_params = {"plant_sim.lockstep_timeout_s": 0.05}
-    suite = Suite(params, out / scenario, "lockstep", False, node_params)
+    suite = Suite(params, out / scenario, "lockstep", "none", node_params)
     result: dict[str, object] = {"run_dir": str(suite.run_dir)}
     try:
         suite.start()
