@@ -13,7 +13,7 @@
 SHELL := /bin/bash
 .DEFAULT_GOAL := help
 
-CONTROLLER ?= gismc_ppc
+CONTROLLER ?=
 TRAJECTORY ?= sine
 DURATION ?= 10
 PRESET ?= bench
@@ -26,18 +26,19 @@ WITH_ENV := scripts/with-env.sh
 VENV_STAMP := .venv/.lock-stamp
 SETUP_STAMP := install/.elhs-colcon-stamp
 BUILD_INPUTS := $(shell scripts/build_inputs.sh)
-SIM_ARGS = --controller $(CONTROLLER) --trajectory $(TRAJECTORY) --duration $(DURATION) \
+SIM_ARGS = $(if $(CONTROLLER),--controller $(CONTROLLER)) --trajectory $(TRAJECTORY) --duration $(DURATION) \
 	--preset $(PRESET) --out $(OUT) $(if $(PARAMS),--params $(PARAMS))
-RUN_ARGS = --controller $(CONTROLLER) --trajectory $(TRAJECTORY) --duration $(DURATION) \
-	--preset $(PRESET) --mode $(MODE) --out $(RUNS) $(if $(COMPOSE),--compose $(COMPOSE)) --plant $(PLANT)
+RUN_ARGS = $(if $(CONTROLLER),--controller $(CONTROLLER)) --trajectory $(TRAJECTORY) --duration $(DURATION) \
+	--preset $(PRESET) --mode $(MODE) --out $(RUNS) $(if $(COMPOSE),--compose $(COMPOSE)) --plant $(PLANT) \
+	$(if $(PARAMS),--params $(PARAMS))
 
 .PHONY: help setup run sim test lint bench profile tune compare analyze lock clean distclean
 
 help:
 	@echo "make setup   create/refresh .venv and build src/ with colcon (idempotent)"
-	@echo "make sim     offline closed-loop simulation (CONTROLLER=$(CONTROLLER)"
+	@echo "make sim     offline closed-loop simulation (CONTROLLER=gismc_ppc, pid on the excitation,"
 	@echo "             TRAJECTORY=$(TRAJECTORY) DURATION=$(DURATION) PRESET=$(PRESET) OUT=$(OUT))"
-	@echo "make run     the ROS node suite, one run recorded to MCAP (CONTROLLER=$(CONTROLLER),"
+	@echo "make run     the ROS node suite, one run recorded to MCAP (CONTROLLER as for sim,"
 	@echo "             TRAJECTORY, DURATION, PRESET, MODE=$(MODE)|realtime, RUNS=$(RUNS),"
 	@echo "             COMPOSE=none|control|all (default: all in realtime, none in lockstep),"
 	@echo "             PLANT=sim|can: the simulated cylinder, or the bench emulator over CAN)"
@@ -48,7 +49,7 @@ help:
 	@echo "             docs/cpu-profile.md"
 	@echo "make analyze BAGS=\"runs/a runs/b\"  metrics, figures, tables and one HTML report of bags"
 	@echo "make identify BAGS=\"runs/a\"  fit the plant to bags -> results/identify/ (identified.yaml,"
-	@echo "             report); record with TRAJECTORY=excitation CONTROLLER=pid; PARAMS=file for sim/tune"
+	@echo "             report); record with TRAJECTORY=excitation (pid); PARAMS=file for run/sim/tune"
 	@echo "make lock    regenerate requirements/lock.txt from requirements/ros-jazzy.txt"
 	@echo "make clean   remove build/ install/ log/ (keeps .venv); distclean: also .venv"
 
@@ -66,7 +67,7 @@ $(SETUP_STAMP): $(VENV_STAMP) $(BUILD_INPUTS)
 	scripts/setup.sh
 
 sim: $(SETUP_STAMP)
-	@echo "==> sim: $(CONTROLLER) on $(TRAJECTORY), $(DURATION) s, preset $(PRESET) -> $(OUT)"
+	@echo "==> sim: $(or $(CONTROLLER),the default law) on $(TRAJECTORY), $(DURATION) s, preset $(PRESET) -> $(OUT)"
 	$(WITH_ENV) python -m elhs_lab.cli sim $(SIM_ARGS)
 
 run: $(SETUP_STAMP)

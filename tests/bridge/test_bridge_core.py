@@ -240,6 +240,11 @@ def rig() -> Iterator[dict[str, Any]]:
     bridge_bus.shutdown()
 
 
+def send(bus: can.BusABC, frames: list[Frame]) -> None:
+    for f in frames:
+        bus.send(can.Message(arbitration_id=f.frame_id, data=f.data, is_extended_id=False))
+
+
 def start_emulator(rig: dict[str, Any], lockstep: bool, steps: int, **faults: Any) -> Emulator:
     emu = Emulator(rig["emu_bus"], rig["params"], rig["b"], lockstep, steps, Faults(**faults))
     rig.setdefault("notifiers", []).append(can.Notifier(rig["emu_bus"], [emu.on_message]))
@@ -257,11 +262,7 @@ def test_the_daq_output_watchdog_makes_the_valve_safe_when_the_bridge_goes_silen
     core = make_core(output_watchdog_ms=20)
     emu = start_emulator(rig, lockstep=False, steps=100_000)
 
-    def send(frames: list[Frame]) -> None:
-        for f in frames:
-            bus.send(can.Message(arbitration_id=f.frame_id, data=f.data, is_extended_id=False))
-
-    send([core.config_frame()])
+    send(bus, [core.config_frame()])
     deadline = time.monotonic() + 5
     armed = False
     sent_until = time.monotonic() + 0.3
@@ -274,7 +275,7 @@ def test_the_daq_output_watchdog_makes_the_valve_safe_when_the_bridge_goes_silen
             if not armed:
                 armed = core.arm(now)[0]
             if now < sent_until:
-                send(core.on_command(2.0, s.seq, now, True))  # then the bridge "dies"
+                send(bus, core.on_command(2.0, s.seq, now, True))  # then the bridge "dies"
         if now > sent_until + 0.2:
             break
     assert armed and emu.counters["setpoints"] > 50
@@ -299,11 +300,7 @@ def test_lockstep_loop_survives_dropped_and_corrupted_sensor_frames(
     core = make_core(lockstep=True)
     emu = start_emulator(rig, lockstep=True, steps=300, drop=0.05, corrupt=0.05, seed=4)
 
-    def send(frames: list[Frame]) -> None:
-        for f in frames:
-            bus.send(can.Message(arbitration_id=f.frame_id, data=f.data, is_extended_id=False))
-
-    send([core.config_frame()])
+    send(bus, [core.config_frame()])
     commanded: dict[int, float] = {}
     deadline = time.monotonic() + 30
     while time.monotonic() < deadline and emu.k < 300:
@@ -317,7 +314,7 @@ def test_lockstep_loop_survives_dropped_and_corrupted_sensor_frames(
                 assert core.arm(now)[0]
             u = 0.2 * math.sin(0.05 * s.seq)
             commanded[s.seq] = u
-            send(core.on_command(u, s.seq, now, True))
+            send(bus, core.on_command(u, s.seq, now, True))
     assert emu.k == 300, f"stepped {emu.k} of 300"
     c = core.checker.counters
     assert emu.counters["corrupted"] > 10 and emu.counters["dropped"] > 10
@@ -351,7 +348,7 @@ def test_a_silent_sensor_or_a_bus_off_trips_the_sensor_watchdog_within_its_timeo
             bus.send(can.Message(arbitration_id=f.frame_id, data=f.data, is_extended_id=False))
         return setpoints(core, [f for f in frames if f.frame_id == core.codec.frame_id(SETPOINT)])
 
-    send([core.config_frame()])
+    send(bus, [core.config_frame()])
     last_frame_t = {"A": 0.0, "B": 0.0}
     tripped_at = None
     deadline = time.monotonic() + 5
@@ -366,7 +363,7 @@ def test_a_silent_sensor_or_a_bus_off_trips_the_sensor_watchdog_within_its_timeo
             for s in core.on_frame(msg.arbitration_id, bytes(msg.data), now):
                 if core.state == DISARMED and not core.faults:
                     assert core.arm(now)[0]
-                send(core.on_command(0.1, s.seq, now, True))
+                send(bus, core.on_command(0.1, s.seq, now, True))
         sent = send(core.tick(now))
         if core.state == FAULT:
             tripped_at = now
@@ -390,11 +387,7 @@ def test_lockstep_loop_survives_duplicated_and_delayed_sensor_frames(
         rig, lockstep=True, steps=300, duplicate=0.05, delay_rate=0.05, delay_ms=2.0, seed=5
     )
 
-    def send(frames: list[Frame]) -> None:
-        for f in frames:
-            bus.send(can.Message(arbitration_id=f.frame_id, data=f.data, is_extended_id=False))
-
-    send([core.config_frame()])
+    send(bus, [core.config_frame()])
     commanded: dict[int, float] = {}
     published: list[int] = []
     deadline = time.monotonic() + 30
@@ -410,7 +403,7 @@ def test_lockstep_loop_survives_duplicated_and_delayed_sensor_frames(
                 assert core.arm(now)[0]
             u = 0.2 * math.sin(0.05 * s.seq)  # within the soft stroke limits
             commanded[s.seq] = u
-            send(core.on_command(u, s.seq, now, True))
+            send(bus, core.on_command(u, s.seq, now, True))
     assert emu.k == 300, f"stepped {emu.k} of 300"
     c = core.checker.counters
     assert emu.counters["duplicated"] > 10 and emu.counters["delayed"] > 10

@@ -10,11 +10,18 @@ import pytest
 import yaml
 
 from elhs_core.paramfile import load_params_file
-from elhs_core.params import from_mapping
+from elhs_core.params import from_mapping, preset
 from elhs_core.runner import run_closed_loop
 from elhs_lab.identify import write_outputs
 from elhs_lab.identify_bench import truth
-from elhs_lab.identify_model import DEFAULT_FIT
+from elhs_lab.identify_data import load_bag
+from elhs_lab.identify_model import (
+    DEFAULT_FIT,
+    fit_percent,
+    segments,
+    simulate,
+    simulation_params,
+)
 
 if TYPE_CHECKING:
     from conftest import Fitted
@@ -78,3 +85,22 @@ def test_outputs_load_where_the_preset_loads(noisy: Fitted, tmp_path: Path) -> N
     # make sim with it, gismc_ppc on the identified model
     run = run_closed_loop(from_mapping({**mapping, "loop.duration_s": 0.5}))
     assert not run.metrics.diverged
+
+
+def test_a_held_out_part_starts_with_the_valve_where_it_was(bags: dict[str, Path]) -> None:
+    """The last quarter of a record, simulated in free run with the true parameters: it
+    fits because its lead-in (the commands before it) brings the valve's electronics and
+    spool to where they were; started from rest, its first segment is off."""
+    data, _ = load_bag(bags["noiseless"])
+    cut = round(0.75 * data.n)
+    keys = list(DEFAULT_FIT)
+    true = truth(keys)
+    sim = simulation_params(preset("bench"), keys, [true[k] for k in keys])
+    fits = {}
+    for lead_s in (0.5, 0.0):
+        part = data.part(cut, data.n, "last 1/4", lead_s=lead_s)
+        assert part.u_lead_v.size == round(lead_s / data.dt_s)
+        y_hat = simulate(sim, part, segments(part, part.duration_s))
+        fits[lead_s] = fit_percent(part.outputs, y_hat)[0]
+    assert fits[0.5] >= 99.5, fits
+    assert fits[0.5] > fits[0.0], fits

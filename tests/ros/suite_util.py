@@ -173,3 +173,11 @@ def run_child_scenario(scenario: str, tmp_path: Path, env: dict[str, str]) -> di
     line = next(ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT "))
     result: dict[str, Any] = json.loads(line.removeprefix("RESULT "))
     return result
+
+
+def one_line_error(proc: subprocess.CompletedProcess[str], status: int = 2) -> str:
+    """The one stderr line of a process that refused to start (exit ``status``)."""
+    assert proc.returncode == status, proc.stdout + proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, lines
+    return lines[0]

@@ -17,7 +17,15 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from suite_util import decode_bag, kill_group, node_command, run_peer, start_node, stop
+from suite_util import (
+    decode_bag,
+    kill_group,
+    node_command,
+    one_line_error,
+    run_peer,
+    start_node,
+    stop,
+)
 
 from elhs_bringup.run import EXIT_BAD_PARAMETER, EXIT_INTRUDER
 
@@ -42,10 +50,7 @@ def _one_line_exit_2(env: dict[str, str], package: str, exe: str, *args: str) ->
     proc = subprocess.run(
         node_command(package, exe, *args), env=env, capture_output=True, text=True, timeout=60
     )
-    assert proc.returncode == 2, proc.stdout + proc.stderr
-    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1, lines
-    return lines[0]
+    return one_line_error(proc)
 
 
 # -- 4. an impostor on `command` ---------------------------------------------------------

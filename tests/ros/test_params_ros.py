@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from suite_util import node_command, start_node, stop
+from suite_util import node_command, one_line_error, start_node, stop
 
 PEER = Path(__file__).with_name("fake_peer.py")
 
@@ -41,10 +41,8 @@ def test_bad_parameter_at_start_exits_with_one_line(
         text=True,
         timeout=60,
     )
-    assert proc.returncode == 2, proc.stdout + proc.stderr
-    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1, lines
-    assert lines[0].startswith(f"error: {name} = "), lines[0]
+    line = one_line_error(proc)
+    assert line.startswith(f"error: {name} = "), line
 
 
 def test_runtime_changes_validated_by_the_core(

@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from suite_util import run_suite
+from suite_util import one_line_error, run_suite
 
 # (--compose, the stats file of the plant: which process it ran in)
 LAYOUTS = [
@@ -65,6 +65,5 @@ def test_compose_all_is_refused_in_lockstep(ros_child_env: dict[str, str]) -> No
         text=True,
         timeout=60,
     )
-    assert proc.returncode == 2, proc.stdout + proc.stderr
-    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1 and lines[0].startswith("error: --compose = 'all': "), lines
+    line = one_line_error(proc)
+    assert line.startswith("error: --compose = 'all': "), line

@@ -59,7 +59,13 @@ from elhs_core.errors import ParameterError
 from elhs_core.metrics import percentile
 from elhs_core.node_params import MODES, check_node_overrides
 from elhs_core.paramfile import load_params_file, parse_set
-from elhs_core.params import CONTROLLER_NAMES, PRESETS, SuiteParams, from_mapping
+from elhs_core.params import (
+    CONTROLLER_NAMES,
+    PRESETS,
+    SuiteParams,
+    default_controller,
+    from_mapping,
+)
 from elhs_core.trajectories import TRAJECTORY_NAMES
 from elhs_lab.revision import git_revision
 
@@ -618,7 +624,7 @@ def build_params(args: argparse.Namespace) -> SuiteParams:
     path = Path(args.params) if args.params else root / "config" / f"{args.preset}.yaml"
     mapping = load_params_file(path)
     mapping["preset"] = args.preset if not args.params else mapping.get("preset", args.preset)
-    mapping["controller.name"] = args.controller
+    mapping["controller.name"] = args.controller or default_controller(args.trajectory)
     mapping["trajectory.name"] = args.trajectory
     mapping["loop.duration_s"] = args.duration
     mapping.update(parse_set(args.set))
@@ -682,7 +688,11 @@ def exit_reasons(summary: dict[str, Any], mode: str) -> list[tuple[int, str]]:
 
 def make_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(prog="elhs_bringup.run", description=__doc__.splitlines()[0])
-    parser.add_argument("--controller", default="gismc_ppc", choices=CONTROLLER_NAMES)
+    parser.add_argument(
+        "--controller",
+        choices=CONTROLLER_NAMES,
+        help="default: gismc_ppc; pid on the excitation trajectory",
+    )
     parser.add_argument("--trajectory", default="sine", choices=TRAJECTORY_NAMES)
     parser.add_argument("--duration", type=float, default=10.0, help="seconds of sim time")
     parser.add_argument("--mode", default="lockstep", choices=MODES)

@@ -43,12 +43,9 @@ class EdoNode(ElhsNode):
             p.limits, p.loop.period_s, self.common.seq_window, self.common.seq_resync_samples
         )
         self.pub = self.stream_publisher(ObserverEstimate, topics.ESTIMATE)
-        if subscribe:
-            self.control_subscription(
-                CylinderState, topics.STATE, self.on_state, source=self.common.state_source
-            )
-        else:
-            self._state_guard = self.local_input(topics.STATE, self.common.state_source)
+        self._state_guard = self.control_input(
+            CylinderState, topics.STATE, self.on_state, self.common.state_source, not subscribe
+        )
         self._msg = ObserverEstimate()
         # composition: the controller in the same process gets state and estimate by a
         # direct call, before the estimate is published (off the critical path)

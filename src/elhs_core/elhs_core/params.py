@@ -202,6 +202,13 @@ _BENCH_PLANT = PlantParams(
 )
 
 
+def default_controller(trajectory: str) -> str:
+    """The law a run gets when none is named: on the identification excitation the
+    low-gain ``pid`` (its model-free loop keeps the rod near the reference while the
+    plant is not known yet, docs/identification.md), else ``gismc_ppc``."""
+    return "pid" if trajectory == "excitation" else "gismc_ppc"
+
+
 def preset(name: str) -> SuiteParams:
     """The defaults of a preset.
 

@@ -38,7 +38,6 @@ import can
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
-from elhs_core.errors import ParameterError
 from elhs_core.node_params import BridgeParams
 from elhs_core.plant import Measurement
 from elhs_daq_bridge.bridge_core import ARMED, BridgeCore, Frame, Sample
@@ -89,17 +88,13 @@ class BridgeNode(ElhsNode):
         self.status_pub = self.create_publisher(
             BridgeStatus, topics.BRIDGE_STATUS, topics.diagnostics_qos()
         )
-        if local_commands:
-            if self.mode == "lockstep":
-                raise ParameterError(
-                    "mode", self.mode, "the composed critical path runs in realtime only"
-                )
-            self._cmd_guard = self.local_input(topics.COMMAND, self.common.command_source)
-        else:
-            self.control_subscription(
-                ValveCommand, topics.COMMAND, self._on_command, source=self.common.command_source
-            )
-            self._cmd_guard = self.source_guards[-1]
+        self._cmd_guard = self.control_input(
+            ValveCommand,
+            topics.COMMAND,
+            self._on_command,
+            self.common.command_source,
+            local=local_commands,
+        )
         self.local_state_sink: Callable[[CylinderState], None] | None = None
         self.create_subscription(Bool, topics.ESTOP, self._on_estop, topics.diagnostics_qos())
         self.create_service(Trigger, "~/start", self._on_start)

@@ -16,7 +16,10 @@ Measures, on this machine, with ``time.perf_counter_ns`` around each call:
   16 gain sets of gismc_ppc x 8 runs of the tuning cost) on a local dask cluster of 2
   worker processes against 1 (cluster start-up excluded, after a warm-up batch, the
   faster of two timed batches),
-  with ``tuning_runs_per_s_1_worker`` / ``_2_workers``.
+  with ``tuning_runs_per_s_1_worker`` / ``_2_workers``;
+* ``identify_60s_s``: :func:`elhs_lab.identify_bench.measure`, the time to identify
+  the plant from a 60 s simulator bag with the bench noise (reading, checks, fit,
+  parameter file and report; the bag is made first, not timed).
 
 The JSON file is merged: keys written by other benchmarks are kept. ``--markdown
 PATH`` also renders the merged file as Markdown (:mod:`elhs_lab.benchreport`; ``make
@@ -41,6 +44,7 @@ from elhs_core.metrics import percentile
 from elhs_core.params import CONTROLLER_NAMES, from_mapping
 from elhs_core.runner import run_closed_loop
 from elhs_lab import benchreport
+from elhs_lab.identify_bench import measure as bench_identify
 from elhs_lab.revision import git_revision
 
 __all__ = [
@@ -188,6 +192,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"{dask['tuning_runs_per_s_2_workers']:6.2f} runs/s: x{dask['dask_speedup_2_vs_1']:.2f}"
     )
     results.update(dask)
+    print("bench: identification of a 60 s bag (elhs_lab.identify, bench noise)")
+    ident = bench_identify()
+    print(f"  identify_60s_s {ident['identify_60s_s']:6.1f} s")
+    results.update(ident)
     results.update(
         {
             "control_step_us_median": per_law[headline]["median"],

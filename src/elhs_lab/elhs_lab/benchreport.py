@@ -100,6 +100,7 @@ CAN_ROWS: list[Row] = [
 OTHER_ROWS: list[Row] = [
     ("cpu_percent_total", "node suite CPU in total, real time (100 = one core)", "%", _num(1)),
     ("analyze_60s_run_s", "analysing a 60 s run, figures and report included", "s", _num(2)),
+    ("identify_60s_s", "identifying the plant from a 60 s bag, report included", "s", _num(1)),
     ("play_state_rate_hz", "play at 1x: achieved state rate", "Hz", RATE),
     ("play_state_period_jitter_us_std", "play at 1x: state period jitter (std)", "us", US),
     ("dask_speedup_2_vs_1", "tuning evaluations, 2 dask workers against 1", "x", _num(2)),

@@ -25,7 +25,14 @@ from elhs_core.paramfile import (
     render_nodes_config,
     render_reference,
 )
-from elhs_core.params import CONTROLLER_NAMES, PRESETS, SuiteParams, from_mapping, to_mapping
+from elhs_core.params import (
+    CONTROLLER_NAMES,
+    PRESETS,
+    SuiteParams,
+    default_controller,
+    from_mapping,
+    to_mapping,
+)
 from elhs_core.trajectories import TRAJECTORY_NAMES
 
 __all__ = ["main"]
@@ -37,8 +44,11 @@ def build_params(args: argparse.Namespace) -> SuiteParams:
         mapping.update(load_params_file(Path(args.params)))
     if args.preset is not None:
         mapping["preset"] = args.preset
+    controller = args.controller
+    if controller is None and args.trajectory is not None:
+        controller = default_controller(args.trajectory)
     for key, value in (
-        ("controller.name", args.controller),
+        ("controller.name", controller),
         ("trajectory.name", args.trajectory),
         ("loop.duration_s", args.duration),
     ):

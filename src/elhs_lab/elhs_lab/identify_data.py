@@ -16,7 +16,7 @@ the valve's and the cylinder's dynamics); less than ``MIN_TRAVEL_M`` of rod trav
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -71,6 +71,10 @@ class IdData:
     p1_pa: F64
     p2_pa: F64
     u_limit_v: float  # the command's saturation in that run
+    # the commands held before sample 0 when the record is a part of a longer one: the
+    # simulation runs them first, so the valve's electronics and spool (which depend on
+    # the command alone) are where they were, not at rest, when the part starts
+    u_lead_v: F64 = field(default_factory=lambda: np.zeros(0))
 
     @property
     def n(self) -> int:
@@ -85,12 +89,17 @@ class IdData:
         """(n, 3): position, P1, P2."""
         return np.column_stack([self.x_m, self.p1_pa, self.p2_pa])
 
-    def part(self, start: int, stop: int, label: str) -> IdData:
-        """Samples [start, stop) as a record of their own."""
+    def part(self, start: int, stop: int, label: str, lead_s: float = 0.5) -> IdData:
+        """Samples [start, stop) as a record of their own, with up to ``lead_s`` of the
+        commands before them as its lead-in."""
         sl = slice(start, stop)
+        lead = max(0, start - round(lead_s / self.dt_s))
         return replace(
             self,
             source=f"{self.source} ({label})",
+            u_lead_v=np.concatenate([self.u_lead_v, self.u_v])[
+                self.u_lead_v.size + lead : self.u_lead_v.size + start
+            ],
             seq=self.seq[sl],
             u_v=self.u_v[sl],
             x_m=self.x_m[sl],

@@ -11,7 +11,8 @@ Simulation error over a horizon: the record is cut into segments of ``horizon_s`
 each segment's start the plant's position, velocity and chamber pressures are set from
 the measurements (Savitzky-Golay smoothed; the velocity its derivative), while the
 valve's electronics and spool run on through the whole record (they depend on the
-command alone). A horizon as long as the record is the free-run simulation.
+command alone; a record cut from a longer one first runs the commands before it,
+``IdData.u_lead_v``). A horizon as long as the record is the free-run simulation.
 """
 
 from __future__ import annotations
@@ -210,10 +211,13 @@ def simulate(params: SuiteParams, data: IdData, seg: Segments) -> F64:
     out = np.empty((data.n, 3))
     starts = dict(zip(seg.starts.tolist(), range(seg.starts.size), strict=True))
     u = data.u_v.tolist()
-    seq0 = int(data.seq[0])
+    lead = data.u_lead_v.tolist()
+    seq0 = int(data.seq[0]) - len(lead)
     plant.seq = seq0
     plant.t_s = seq0 * data.dt_s
     step = plant.step
+    for v in lead:  # the valve's states warm (the first segment start sets the rest)
+        step(v)
     for k in range(data.n):
         i = starts.get(k)
         if i is not None:

@@ -42,7 +42,6 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from elhs_core.assembly import make_plant
-from elhs_core.errors import ParameterError
 from elhs_core.node_params import PlantSimParams
 from elhs_core.valve_side import (
     FLAG_COMMAND_REFUSED,
@@ -86,17 +85,13 @@ class PlantSimNode(ElhsNode):
         self.clock_pub = (
             self.stream_publisher(Clock, topics.CLOCK, required=False) if self.lockstep else None
         )
-        if local_commands:
-            if self.lockstep:
-                raise ParameterError(
-                    "mode", self.mode, "the composed critical path runs in realtime only"
-                )
-            self._cmd_guard = self.local_input(topics.COMMAND, self.common.command_source)
-        else:
-            self.control_subscription(
-                ValveCommand, topics.COMMAND, self._on_command, source=self.common.command_source
-            )
-            self._cmd_guard = self.source_guards[-1]
+        self._cmd_guard = self.control_input(
+            ValveCommand,
+            topics.COMMAND,
+            self._on_command,
+            self.common.command_source,
+            local=local_commands,
+        )
         self.local_state_sink: Callable[[CylinderState], None] | None = None
         self.create_service(Trigger, "~/start", self._on_start)
         self._state = CylinderState()

@@ -152,6 +152,23 @@ class ElhsNode(Node):
             self.required.append(sub)
         return sub
 
+    def control_input(
+        self,
+        msg_type: Any,
+        topic: str,
+        callback: Callable[[Any, bool], None],
+        source: str,
+        local: bool,
+    ) -> SourceGuard:
+        """A control input from ``source``: a subscription, or with ``local`` (composed,
+        real time only) the direct call of a node in this process. Its guard."""
+        if not local:
+            self.control_subscription(msg_type, topic, callback, source=source)
+            return self.source_guards[-1]
+        if self.mode != "realtime":
+            raise ParameterError("mode", self.mode, "the composed critical path is realtime only")
+        return self.local_input(topic, source)
+
     def local_input(self, topic: str, source: str) -> SourceGuard:
         """A control input handed over by a direct call from ``source`` in this process
         (composition) instead of a subscription: the guard that tells, per message,
