@@ -7,7 +7,10 @@ from the bench preset and writes the error of every estimate against the truth, 
 percentages and the time to identify to ``results/identify_demo.json`` and between the
 markers of ``docs/identification.md``. It then runs gismc_ppc (its tuned gains) on the
 changed plant with the preset's model and with the identified one, against its RMSE on
-the nominal plant. :func:`measure` is ``make bench``'s ``identify_60s_s``.
+the nominal plant; and the same for :data:`SLOW_VALVE_PLANT` (the changed plant with its
+valve at 20 Hz, where the preset's 60 Hz model makes gismc_ppc diverge), identified
+from its own bag with the bench noise. :func:`measure` is ``make bench``'s
+``identify_60s_s``.
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ __all__ = ["gismc_check", "identify_bag", "main", "measure", "truth"]
 DURATION_S = 60.0
 MARKERS = ("<!-- identify_bench: results -->", "<!-- end of the identify_bench results -->")
 CHECK_EXPERIMENTS = ("sine", "square")
+SLOW_VALVE_PLANT: dict[str, Any] = {**CHANGED_PLANT, "plant.spool_natural_frequency_hz": 20.0}
 
 
 def identify_bag(bag: Path, out: Path | None = None) -> Identification:
@@ -59,18 +63,20 @@ def measure(duration_s: float = DURATION_S) -> dict[str, float]:
         return {"identify_60s_s": time.perf_counter() - start}
 
 
-def truth(keys: Sequence[str]) -> dict[str, float]:
+def truth(keys: Sequence[str], plant: Mapping[str, Any] = CHANGED_PLANT) -> dict[str, float]:
     """The changed plant's true values of the fitted quantities."""
-    p = from_mapping({"preset": "bench", **CHANGED_PLANT})
+    p = from_mapping({"preset": "bench", **plant})
     values, _, _, _ = prior(p, keys)
     return dict(zip(keys, values.tolist(), strict=True))
 
 
-def _controller_on_true_plant(identified: SuiteParams | None) -> dict[str, Any]:
+def _controller_on_true_plant(
+    identified: SuiteParams | None, plant: Mapping[str, Any] = CHANGED_PLANT
+) -> dict[str, Any]:
     """The changed plant, with the controllers' model (``model.valve_gain``, gismc_ppc's
     valve) of ``identified`` (None: the preset's); the plant's true values kept by its
     scales."""
-    true = from_mapping({"preset": "bench", **CHANGED_PLANT})
+    true = from_mapping({"preset": "bench", **plant})
     mapping = {k: v for k, v in flatten(to_mapping(true)).items() if k != "preset"}
     if identified is None:
         return mapping
@@ -84,20 +90,22 @@ def _controller_on_true_plant(identified: SuiteParams | None) -> dict[str, Any]:
     return mapping
 
 
-def gismc_check(identified: SuiteParams) -> dict[str, Any]:
-    """gismc_ppc (tuned gains) on the nominal plant, and on the changed plant with the
+def gismc_check(
+    identified: SuiteParams, plant: Mapping[str, Any] = CHANGED_PLANT
+) -> dict[str, Any]:
+    """gismc_ppc (tuned gains) on the nominal plant, and on the changed ``plant`` with the
     preset's model and with ``identified``'s: RMSE (um), diverged, ratio to nominal."""
     gains = load_tuned_gains().get("gismc_ppc", {})
     out: dict[str, Any] = {"gains": "tuned" if gains else "defaults"}
     cases: Mapping[str, dict[str, Any] | None] = {
         "nominal": None,
-        "changed_preset_model": _controller_on_true_plant(None),
-        "changed_identified_model": _controller_on_true_plant(identified),
+        "changed_preset_model": _controller_on_true_plant(None, plant),
+        "changed_identified_model": _controller_on_true_plant(identified, plant),
     }
     for exp in CHECK_EXPERIMENTS:
         row: dict[str, Any] = {}
-        for case, plant in cases.items():
-            mapping = {"preset": "bench", **(plant or {}), **EXPERIMENTS[exp], **gains}
+        for case, changes in cases.items():
+            mapping = {"preset": "bench", **(changes or {}), **EXPERIMENTS[exp], **gains}
             mapping["controller.name"] = "gismc_ppc"
             m = run_closed_loop(from_mapping(mapping)).metrics
             row[case] = {"rmse_um": m.rmse_m * 1e6, "diverged": bool(m.diverged)}
@@ -138,6 +146,19 @@ def run_demo(out: Path, duration_s: float = DURATION_S) -> dict[str, Any]:
             }
             if noise:
                 identified = ident.params
+        slow_bag = write_sim_bag(
+            Path(tmp) / "slow_valve", excitation_params(duration_s, SLOW_VALVE_PLANT, True)
+        )
+        slow = identify_bag(slow_bag, out / "slow_valve")
+        slow_true = truth(slow.keys, SLOW_VALVE_PLANT)
+        result["slow_valve"] = {
+            "plant": SLOW_VALVE_PLANT,
+            "error_pct": {
+                k: 100.0 * (float(v) / slow_true[k] - 1.0)
+                for k, v in zip(slow.keys, slow.theta, strict=True)
+            },
+            "gismc_ppc": gismc_check(slow.params, SLOW_VALVE_PLANT),
+        }
     assert identified is not None
     result["gismc_ppc"] = gismc_check(identified)
     result["identify_60s_s"] = result["bench_noise"]["identify_s"]
@@ -192,12 +213,31 @@ def markdown(result: Mapping[str, Any]) -> str:
         f"gismc_ppc ({result['gismc_ppc']['gains']} gains), RMSE in um (ratio to its RMSE on "
         "the nominal plant):",
         "",
+        *_gismc_table(result["gismc_ppc"]),
+    ]
+    slow = result.get("slow_valve")
+    if slow:
+        worst = max(abs(e) for e in slow["error_pct"].values())
+        lines += [
+            "",
+            "The same plant with its valve at "
+            f"{slow['plant']['plant.spool_natural_frequency_hz']:g} Hz (identified from its own "
+            f"bag with the bench noise, every estimate within {worst:.2f} %), where the "
+            "preset's 60 Hz valve model is too fast:",
+            "",
+            *_gismc_table(slow["gismc_ppc"]),
+        ]
+    return "\n".join(lines) + "\n"
+
+
+def _gismc_table(check: Mapping[str, Any]) -> list[str]:
+    lines = [
         "| experiment | nominal plant | changed plant, preset's model | changed plant, "
         "identified model |",
         "|---|---|---|---|",
     ]
     for exp in CHECK_EXPERIMENTS:
-        row = result["gismc_ppc"][exp]
+        row = check[exp]
         cells = []
         for case in ("nominal", "changed_preset_model", "changed_identified_model"):
             c = row[case]
@@ -207,7 +247,7 @@ def markdown(result: Mapping[str, Any]) -> str:
                 else f"{c['rmse_um']:.1f} ({c['ratio_to_nominal']:.2f}x)"
             )
         lines.append(f"| {exp} | " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
+    return lines
 
 
 def write_docs(doc: Path, text: str) -> None:
