@@ -231,6 +231,10 @@ def _variant_table(variants: Mapping[str, Any], first: str) -> list[str]:
     return out
 
 
+def _share(x: float) -> str:
+    return f"{100 * x:.0f} %" if x >= 0.005 else "< 1 %"
+
+
 def _trace_table(layouts: Mapping[str, Any]) -> list[str]:
     names = list(SEGMENT_NAMES)
     head = " | ".join(SEGMENT_NAMES[n] for n in names)
@@ -248,9 +252,7 @@ def _trace_table(layouts: Mapping[str, Any]) -> list[str]:
             for n in names
         )
         share = tr.get("largest_segment_of_late") or {}
-        late = ", ".join(
-            f"{SEGMENT_NAMES[n]} {100 * share[n]:.0f} %" for n in names if share.get(n)
-        )
+        late = ", ".join(f"{SEGMENT_NAMES[n]} {_share(share[n])}" for n in names if share.get(n))
         out.append(
             f"| {layout} | {tr['late_commands']} of {tr['samples']} | {cells} | {late or '-'} |"
         )
