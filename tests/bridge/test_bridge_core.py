@@ -343,9 +343,8 @@ def test_a_silent_sensor_or_a_bus_off_trips_the_sensor_watchdog_within_its_timeo
     )
     emu = start_emulator(rig, lockstep=False, steps=100_000, **faults)
 
-    def send(frames: list[Frame]) -> list[dict[str, float]]:
-        for f in frames:
-            bus.send(can.Message(arbitration_id=f.frame_id, data=f.data, is_extended_id=False))
+    def send_setpoints(frames: list[Frame]) -> list[dict[str, float]]:
+        send(bus, frames)
         return setpoints(core, [f for f in frames if f.frame_id == core.codec.frame_id(SETPOINT)])
 
     send(bus, [core.config_frame()])
@@ -364,7 +363,7 @@ def test_a_silent_sensor_or_a_bus_off_trips_the_sensor_watchdog_within_its_timeo
                 if core.state == DISARMED and not core.faults:
                     assert core.arm(now)[0]
                 send(bus, core.on_command(0.1, s.seq, now, True))
-        sent = send(core.tick(now))
+        sent = send_setpoints(core.tick(now))
         if core.state == FAULT:
             tripped_at = now
             assert sent and sent[0]["Enable"] == 0 and sent[0]["SetpointVoltage"] == 0.0

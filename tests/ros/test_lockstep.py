@@ -24,7 +24,7 @@ from suite_util import decode_bag, run_suite
 
 from elhs_bringup.run import make_parser
 from elhs_core.paramfile import load_params_file
-from elhs_core.params import CONTROLLER_NAMES, from_mapping
+from elhs_core.params import CONTROLLER_NAMES, default_controller, from_mapping
 from elhs_core.runner import run_closed_loop
 
 DURATION = "2"
@@ -79,7 +79,8 @@ def _streams(run_dir: Path) -> dict[str, list[bytes]]:
 
 
 def test_lockstep_is_deterministic(ros_child_env: dict[str, str], tmp_path: Path) -> None:
-    controller = make_parser().get_default("controller")  # what make run uses
+    # what make run uses
+    controller = default_controller(make_parser().get_default("trajectory"))
     first = _runs.get(controller)
     if first is None:
         first = _run(ros_child_env, tmp_path / "a", controller)
