@@ -290,40 +290,69 @@ def test_the_daq_output_watchdog_makes_the_valve_safe_when_the_bridge_goes_silen
     assert first_safe - last_fed <= 0.020 + 0.002 + 0.005  # watchdog + 2 periods + jitter
 
 
-def test_lockstep_loop_survives_dropped_and_corrupted_sensor_frames(
-    rig: dict[str, Any],
-) -> None:
-    """The emulator drops 5 % and corrupts 5 % of its frames: the bridge refuses the bad
-    ones by reason, the lockstep hold repeats a sample until it is complete, and the loop
-    runs every sample with the commands the controller gave (nothing invalid applied)."""
+STEPS = 300
+
+
+def run_lockstep_loop(rig: dict[str, Any], **faults: Any) -> tuple[BridgeCore, Emulator, list[int]]:
+    """A lockstep loop of STEPS samples against the faulty emulator: each published sample
+    is complete and valid and gets 0.2 sin(0.05 k) V (within the soft stroke limits);
+    then every sample must have been stepped with the command given for it."""
     bus = rig["bus"]
     core = make_core(lockstep=True)
-    emu = start_emulator(rig, lockstep=True, steps=300, drop=0.05, corrupt=0.05, seed=4)
-
+    emu = start_emulator(rig, lockstep=True, steps=STEPS, **faults)
     send(bus, [core.config_frame()])
     commanded: dict[int, float] = {}
+    published: list[int] = []
     deadline = time.monotonic() + 30
-    while time.monotonic() < deadline and emu.k < 300:
+    while time.monotonic() < deadline and emu.k < STEPS:
         msg = bus.recv(0.05)
         if msg is None:
             continue
         now = time.monotonic()
         for s in core.on_frame(msg.arbitration_id, bytes(msg.data), now):
             assert s.flags == 0 or s.seq == 0, s  # a published sample is complete and valid
+            published.append(s.seq)
             if core.state != ARMED:
                 assert core.arm(now)[0]
             u = 0.2 * math.sin(0.05 * s.seq)
             commanded[s.seq] = u
             send(bus, core.on_command(u, s.seq, now, True))
-    assert emu.k == 300, f"stepped {emu.k} of 300"
+    assert emu.k == STEPS, f"stepped {emu.k} of {STEPS}"
+    assert core.counters.get("soft_limit_cuts", 0) == 0
+    # what the valve got, sample by sample, is what was commanded for that sample
+    applied = {int(k): u for (k, u, _, _) in emu.log}
+    for k in range(STEPS):
+        assert applied[k] == pytest.approx(commanded[k], abs=0.5 * 10 / 32767), k
+    return core, emu, published
+
+
+def test_lockstep_loop_survives_dropped_and_corrupted_sensor_frames(
+    rig: dict[str, Any],
+) -> None:
+    """The emulator drops 5 % and corrupts 5 % of its frames: the bridge refuses the bad
+    ones by reason, the lockstep hold repeats a sample until it is complete, and the loop
+    runs every sample with the commands the controller gave (nothing invalid applied)."""
+    core, emu, _ = run_lockstep_loop(rig, drop=0.05, corrupt=0.05, seed=4)
     c = core.checker.counters
     assert emu.counters["corrupted"] > 10 and emu.counters["dropped"] > 10
     assert c["bad_crc"] == emu.counters["corrupted"]  # CRC-8 catches every single-bit flip
     assert c["counter_jump"] > 0  # the frame after a lost or refused one is not used either
-    # what the valve got, sample by sample, is what was commanded for that sample
-    applied = {int(k): u for (k, u, _, _) in emu.log}
-    for k in range(300):
-        assert applied[k] == pytest.approx(commanded[k], abs=0.5 * 10 / 32767), k
+
+
+def test_lockstep_loop_survives_duplicated_and_delayed_sensor_frames(
+    rig: dict[str, Any],
+) -> None:
+    """The emulator sends 5 % of its frames twice and holds 5 % back by 2 ms: every
+    second copy is refused as a repeated alive counter (never used twice), a late frame
+    is still used, and every sample is stepped with the command given for it."""
+    core, emu, published = run_lockstep_loop(
+        rig, duplicate=0.05, delay_rate=0.05, delay_ms=2.0, seed=5
+    )
+    c = core.checker.counters
+    assert emu.counters["duplicated"] > 10 and emu.counters["delayed"] > 10
+    assert c["repeated_counter"] == emu.counters["duplicated"]  # each copy refused
+    assert c["bad_crc"] == 0 and c["counter_jump"] == 0  # a late frame is in order, used
+    assert published == sorted(set(published))  # no sample published twice
 
 
 @pytest.mark.parametrize("fault", ["silent_sensor", "bus_off"])
@@ -372,44 +401,3 @@ def test_a_silent_sensor_or_a_bus_off_trips_the_sensor_watchdog_within_its_timeo
     silent_since = last_frame_t["B"] if fault == "silent_sensor" else max(last_frame_t.values())
     assert tripped_at - silent_since <= 0.05 + 0.02, tripped_at - silent_since
     assert emu.counters["frames_sent"] > 100
-
-
-def test_lockstep_loop_survives_duplicated_and_delayed_sensor_frames(
-    rig: dict[str, Any],
-) -> None:
-    """The emulator sends 5 % of its frames twice and holds 5 % back by 2 ms: every
-    second copy is refused as a repeated alive counter (never used twice), a late frame
-    is still used, and every sample is stepped with the command given for it."""
-    bus = rig["bus"]
-    core = make_core(lockstep=True)
-    emu = start_emulator(
-        rig, lockstep=True, steps=300, duplicate=0.05, delay_rate=0.05, delay_ms=2.0, seed=5
-    )
-
-    send(bus, [core.config_frame()])
-    commanded: dict[int, float] = {}
-    published: list[int] = []
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline and emu.k < 300:
-        msg = bus.recv(0.05)
-        if msg is None:
-            continue
-        now = time.monotonic()
-        for s in core.on_frame(msg.arbitration_id, bytes(msg.data), now):
-            assert s.flags == 0 or s.seq == 0, s
-            published.append(s.seq)
-            if core.state != ARMED:
-                assert core.arm(now)[0]
-            u = 0.2 * math.sin(0.05 * s.seq)  # within the soft stroke limits
-            commanded[s.seq] = u
-            send(bus, core.on_command(u, s.seq, now, True))
-    assert emu.k == 300, f"stepped {emu.k} of 300"
-    c = core.checker.counters
-    assert emu.counters["duplicated"] > 10 and emu.counters["delayed"] > 10
-    assert c["repeated_counter"] == emu.counters["duplicated"]  # each copy refused
-    assert c["bad_crc"] == 0 and c["counter_jump"] == 0  # a late frame is in order, used
-    assert published == sorted(set(published))  # no sample published twice
-    assert core.counters.get("soft_limit_cuts", 0) == 0
-    applied = {int(k): u for (k, u, _, _) in emu.log}
-    for k in range(300):
-        assert applied[k] == pytest.approx(commanded[k], abs=0.5 * 10 / 32767), k

@@ -290,7 +290,13 @@ def detach_network(network: canopen.Network, owned: bool) -> None:
     network.notifier = None
 
 
+SDO_ATTEMPTS = 3  # an SDO sequence of the master, tried this often (Cia408Master._sdo)
+SDO_RETRY_PAUSE_S = 0.05
+
+
 # -- the valve ----------------------------------------------------------------------------
+
+
 class ValveDevice:
     """The emulated CiA 408 valve on ``network`` (a ``canopen`` LocalNode).
 
@@ -669,14 +675,28 @@ class Cia408Master:
             time.sleep(0.001)
 
     def _sdo(self, what: str, action: Callable[[], str]) -> str:
-        try:
-            return action()
-        except (canopen.SdoCommunicationError, canopen.SdoAbortedError) as exc:
-            return f"{what}: SDO {exc}"
-        except (can.CanError, OSError) as exc:
-            return f"{what}: bus {exc}"
-        except Exception as exc:  # the library's own state upset by a bad frame
-            return f"{what}: {type(exc).__name__} {exc}"
+        """Run an SDO sequence (idempotent: the same writes again); "" or why it failed.
+
+        A failed sequence is tried again, up to ``SDO_ATTEMPTS`` times, after
+        ``SDO_RETRY_PAUSE_S``: garbage on the bus can leave the valve's SDO server inside
+        a transfer a foreign frame began (it then aborts the next request: 0x05030000,
+        toggle bit), or late answers to foreign requests in the queue (an unexpected or
+        short response); found by the fuzz test on a loaded machine. A refusal of the
+        state machine is an answer (a non-empty string), not retried."""
+        why = ""
+        for attempt in range(SDO_ATTEMPTS):
+            if attempt:
+                self.counters["sdo_retries"] = self.counters.get("sdo_retries", 0) + 1
+                time.sleep(SDO_RETRY_PAUSE_S)
+            try:
+                return action()
+            except (canopen.SdoCommunicationError, canopen.SdoAbortedError) as exc:
+                why = f"{what}: SDO {exc}"
+            except (can.CanError, OSError) as exc:
+                return f"{what}: bus {exc}"
+            except Exception as exc:  # the library's own state upset by a bad frame
+                why = f"{what}: {type(exc).__name__} {exc}"
+        return why
 
     def configure(self) -> str:
         """Bring-up short of the active state; "" or why not."""
