@@ -53,10 +53,13 @@ def run_suite(
 PEER = Path(__file__).with_name("fake_peer.py")
 
 
-def run_peer(env: dict[str, str], scenario: str, timeout_s: float = 120.0) -> dict[str, Any]:
-    """``fake_peer.py SCENARIO`` in its own process: the dict of its ``RESULT`` line."""
+def run_child(
+    script: Path, args: list[str], env: dict[str, str], timeout_s: float = 120.0
+) -> tuple[dict[str, Any], subprocess.CompletedProcess[str]]:
+    """A child script in its own process: the dict of its ``RESULT`` line and the
+    process; fails the test with the child's output if it did not succeed."""
     proc = subprocess.run(
-        [sys.executable, str(PEER), scenario],
+        [sys.executable, str(script), *args],
         env=env,
         capture_output=True,
         text=True,
@@ -64,7 +67,12 @@ def run_peer(env: dict[str, str], scenario: str, timeout_s: float = 120.0) -> di
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     line = next(ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT "))
-    return dict(json.loads(line.removeprefix("RESULT ")))
+    return dict(json.loads(line.removeprefix("RESULT "))), proc
+
+
+def run_peer(env: dict[str, str], scenario: str, timeout_s: float = 120.0) -> dict[str, Any]:
+    """``fake_peer.py SCENARIO`` in its own process: the dict of its ``RESULT`` line."""
+    return run_child(PEER, [scenario], env, timeout_s)[0]
 
 
 def kill_group(proc: subprocess.Popen[Any]) -> None:
@@ -162,17 +170,7 @@ SUITE_CHILD = Path(__file__).with_name("suite_child.py")
 def run_child_scenario(scenario: str, tmp_path: Path, env: dict[str, str]) -> dict[str, Any]:
     """Run a scenario of suite_child.py (a run with a process killed) and return its
     RESULT line; fails the test with the child's output if it did not succeed."""
-    proc = subprocess.run(
-        [sys.executable, str(SUITE_CHILD), scenario, str(tmp_path)],
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=180,
-    )
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    line = next(ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT "))
-    result: dict[str, Any] = json.loads(line.removeprefix("RESULT "))
-    return result
+    return run_child(SUITE_CHILD, [scenario, str(tmp_path)], env, 180.0)[0]
 
 
 def one_line_error(proc: subprocess.CompletedProcess[str], status: int = 2) -> str:

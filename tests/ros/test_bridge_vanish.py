@@ -7,10 +7,9 @@ receive thread, as a removed USB adapter or a downed can0 does.
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
 from pathlib import Path
+
+from suite_util import run_child
 
 CHILD = Path(__file__).with_name("bridge_vanish_child.py")
 
@@ -18,16 +17,7 @@ CHILD = Path(__file__).with_name("bridge_vanish_child.py")
 def test_a_vanished_interface_faults_reconnects_and_stays_disarmed(
     ros_child_env: dict[str, str],
 ) -> None:
-    proc = subprocess.run(
-        [sys.executable, str(CHILD)],
-        env=ros_child_env,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    line = next(ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT "))
-    r = json.loads(line.removeprefix("RESULT "))
+    r, proc = run_child(CHILD, [], ros_child_env)
     assert r["armed"] and r["armed_after_0_5_s"], r
     # noticed at once (the receive thread's error), a fault latched: the valve safe
     assert r["noticed"] and r["noticed_after_s"] < 0.5, r
