@@ -57,6 +57,7 @@ from elhs_core.metrics import compute_metrics, percentile
 from elhs_core.params import SuiteParams, from_mapping
 from elhs_core.trajectories import make_trajectory
 from elhs_lab.bagtable import BagContents, BagError, Topic, read_bag
+from elhs_lab.latency import trace_breakdown
 
 __all__ = ["Run", "analyze_run", "load_run", "main", "table"]
 
@@ -369,6 +370,9 @@ def _gaps(keys: Array) -> dict[str, int]:
     }
 
 
+PLANT_NODES = ("/plant_sim", "/daq_bridge")
+
+
 def _run_folder_stats(path: Path) -> dict[str, Any]:
     folder = path if path.is_dir() else path.parent
     out: dict[str, Any] = {}
@@ -408,7 +412,18 @@ def _loop(run: Run) -> dict[str, Any]:
         out["stale_commands"] = int(np.count_nonzero(f & FLAG_STALE_STATE))
         out["repeated_commands"] = int(status.count - np.unique(status.col("state_seq")).size)
     stats = _run_folder_stats(run.path)
-    plant = stats.get("plant_sim") or stats.get("daq_bridge") or {}
+    # by node name: stats/<program>.json, or <program>.<node>.json when composed
+    plant: dict[str, Any] = next(
+        (v for v in stats.values() if str(v.get("node", "")).endswith(PLANT_NODES)), {}
+    )
+    trace: dict[str, Any] = trace_breakdown(stats.values()) if stats else {"error": ""}
+    if "error" not in trace:  # real time: where the state -> command time went
+        out["trace"] = {
+            "samples": trace["samples"],
+            "late_commands": trace["late_commands"],
+            "segment_p99_us": {k: v.get("p99") for k, v in trace["segments_us"].items()},
+            "largest_segment_of_late": trace["largest_segment_of_late"],
+        }
     if plant:
         c = plant.get("counters", {})
         steps = int(c.get("steps", 0))
