@@ -8,6 +8,7 @@
 * a file cut short is read to its last complete chunk, with a warning of how much;
 * garbage, an empty bag, a bag without control topics: one line, exit 2;
 * a bench-like bag (no ``truth``, a ``bridge_status`` topic) is analysed all the same;
+* a real-time run of the default (composed) layout has its plant clock and its trace;
 * the HTML report in a real browser (chromium-headless-shell): its screenshot shows the
   figures (not blank).
 """
@@ -232,6 +233,28 @@ def test_bench_bag_without_truth_with_bridge_status(bags: Bags, tmp_path: Path) 
     assert runs[0]["observer_error"] == {} and runs[0]["samples"] == 1500
     assert any("bridge_status" in n for n in runs[0]["notes"])
     assert runs[0]["topics"]["/elhs/bridge_status"]["messages"] == 5
+
+
+def test_real_time_composed_run_has_its_loop_clock_and_trace(bags: Bags, tmp_path: Path) -> None:
+    """A real-time run in the default layout (plant, EDO, controller in one process: the
+    stats files are <program>.<node>.json): the plant's clock and the trace of where the
+    state -> command time went are in the loop statistics."""
+    from conftest import record
+
+    run = record(bags.env, tmp_path / "runs", "--mode", "realtime", "--controller", "pid",
+                 "--duration", "1.5")  # fmt: skip
+    assert (run / "stats" / "critical_path_sim.plant_sim.json").is_file()
+    proc = analyze(str(run), "--out", str(tmp_path / "out"))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    loop = json.loads((tmp_path / "out" / "runs.json").read_text())[0]["loop"]
+    assert loop["plant_clock"]["steps"] == 1500
+    assert 0.0 < loop["plant_clock"]["fresh_command_ratio"] <= 1.0
+    trace = loop["trace"]
+    assert trace["samples"] >= 1400 and 0 <= trace["late_commands"] <= trace["samples"]
+    assert set(trace["segment_p99_us"]) == {
+        "plant_to_edo", "edo_to_controller", "controller_law", "controller_to_plant"
+    }  # fmt: skip
+    assert all(v >= 0.0 for v in trace["segment_p99_us"].values())
 
 
 BROWSER = next(
