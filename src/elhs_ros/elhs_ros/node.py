@@ -31,6 +31,7 @@ import os
 import signal
 import sys
 import time
+from array import array
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -96,7 +97,8 @@ class ElhsNode(Node):
         # real time: when each sample passed each point of the loop (monotonic s), in
         # the stats file as "trace" (elhs_lab.latency reads it: where late commands wait)
         self.tracing = self.mode == "realtime"
-        self._trace: dict[str, tuple[list[int], list[float]]] = {}
+        self._trace: dict[str, tuple[array[int], array[float]]] = {}
+        self._trace_full = False
         self._diag_pub = self.create_publisher(
             DiagnosticArray, topics.DIAGNOSTICS, topics.diagnostics_qos()
         )
@@ -193,9 +195,12 @@ class ElhsNode(Node):
         if self.tracing:
             trace = self._trace.get(event)
             if trace is None:
-                trace = self._trace[event] = ([], [])
-            trace[0].append(seq)
-            trace[1].append(t_s)
+                trace = self._trace[event] = (array("q"), array("d"))
+            if len(trace[0]) < TRACE_MAX_SAMPLES:
+                trace[0].append(seq)
+                trace[1].append(t_s)
+            else:
+                self._trace_full = True
 
     def count(self, name: str, n: int = 1) -> None:
         self.counters[name] = self.counters.get(name, 0) + n
@@ -239,7 +244,10 @@ class ElhsNode(Node):
             "foreign_publishers": {
                 g.topic: sorted(g.foreign) for g in self.source_guards if g.foreign
             },
-            "trace": {k: {"seq": v[0], "t_s": v[1]} for k, v in self._trace.items()},
+            "trace": {
+                k: {"seq": seq.tolist(), "t_s": t.tolist()} for k, (seq, t) in self._trace.items()
+            },
+            "trace_full": self._trace_full,  # only the first TRACE_MAX_SAMPLES were kept
         }
 
     # -- diagnostics ---------------------------------------------------------------
@@ -285,6 +293,9 @@ def _text(value: Any) -> str:
 
 
 WAKE_MARGIN_S = 50e-6
+TRACE_MAX_SAMPLES = 600_000
+"""Marks kept per event (10 min at 1 kHz, 16 bytes each): a long bench run's trace is
+its first ten minutes, so that the node's memory stays bounded."""
 
 
 def _tight_timer_slack() -> None:
