@@ -54,7 +54,7 @@ from elhs_daq_bridge.udp_bus import open_bus
 from elhs_msgs.msg import BridgeStatus, CylinderState, ValveCommand
 from elhs_ros import topics
 from elhs_ros.convert import fill_state
-from elhs_ros.node import ERROR, OK, WARN, ElhsNode, spin_nodes
+from elhs_ros.node import ERROR, OK, WARN, ElhsNode, Samples, spin_nodes
 
 __all__ = ["BridgeNode", "main"]
 
@@ -116,10 +116,10 @@ class BridgeNode(ElhsNode):
         self._next_config = 0.0
         self._status_period = 1.0 / b.status_rate_hz
         self._sent_at: dict[int, float] = {}
-        self.frame_to_state_us: list[float] = []
-        self.command_to_frame_us: list[float] = []
+        self.frame_to_state_us = Samples()
+        self.command_to_frame_us = Samples()
         self.health = "disarmed"
-        self.latencies_us: list[float] = []
+        self.latencies_us = Samples()
         self._first_sample_t: float | None = None
         self._last_sample_t = 0.0
         self.core.accepting = False  # until every endpoint is matched (no state lost)
@@ -411,13 +411,13 @@ class BridgeNode(ElhsNode):
         # the valve side's counters where the summary looks for them (as plant_sim's)
         out["counters"].update(self.core.valve.counters)
         out["counters"]["faults_latched"] = len(self.core.faults)
-        out["frame_to_state_us"] = self.frame_to_state_us
+        out["frame_to_state_us"] = self.frame_to_state_us.tolist()
         if self._first_sample_t is not None:
             out["wall_time_s"] = self._last_sample_t - self._first_sample_t
             out["samples"] = self.core.counters["samples"]
         if self.mode == "realtime":
-            out["latencies_us"] = self.latencies_us
-        out["command_to_frame_us"] = self.command_to_frame_us
+            out["latencies_us"] = self.latencies_us.tolist()
+        out["command_to_frame_us"] = self.command_to_frame_us.tolist()
         out["valve"] = dict(self.core.valve.counters)
         out["bridge"] = dict(self.core.counters)
         out["frames"] = dict(self.core.checker.counters)

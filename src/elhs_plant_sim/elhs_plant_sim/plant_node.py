@@ -53,7 +53,7 @@ from elhs_core.valve_side import (
 from elhs_msgs.msg import CylinderState, PlantGroundTruth, ValveCommand
 from elhs_ros import topics
 from elhs_ros.convert import fill_state, fill_truth, set_stamp
-from elhs_ros.node import OK, WARN, ElhsNode, spin_nodes
+from elhs_ros.node import OK, WARN, ElhsNode, Samples, spin_nodes
 
 __all__ = ["PlantSimNode", "main"]
 
@@ -109,9 +109,9 @@ class PlantSimNode(ElhsNode):
         # what the last step applied: it goes out with the next sample
         self._applied = Applied(SAFE_COMMAND_V, 0, False)
         self._had_command = False
-        self.latencies_us: list[float] = []  # every command of a published sample
+        self.latencies_us = Samples()  # every command of a published sample
         self._sent_at: dict[int, float] = {}  # real time: publication time per seq
-        self.periods_us: list[float] = []
+        self.periods_us = Samples()
         self.t_start = 0.0
         self.t_end = 0.0
         self.health = "waiting for start"
@@ -274,8 +274,8 @@ class PlantSimNode(ElhsNode):
         out["n_steps"] = self.n_steps
         out["wall_time_s"] = (self.t_end or time.monotonic()) - self.t_start if self.t_start else 0
         if not self.lockstep:
-            out["latencies_us"] = self.latencies_us
-            out["periods_us"] = self.periods_us
+            out["latencies_us"] = self.latencies_us.tolist()
+            out["periods_us"] = self.periods_us.tolist()
         return out
 
 

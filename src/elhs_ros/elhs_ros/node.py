@@ -49,7 +49,7 @@ from elhs_ros import topics
 from elhs_ros.parameters import SuiteParameters
 from elhs_ros.sources import SourceGuard
 
-__all__ = ["ElhsNode", "spin_nodes"]
+__all__ = ["ElhsNode", "Samples", "spin_nodes"]
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
@@ -284,6 +284,27 @@ class ElhsNode(Node):
         msg.status = [status]
         self._diag_pub.publish(msg)
         self.sent[self._diag_pub.topic_name] = self.sent.get(self._diag_pub.topic_name, 0) + 1
+
+
+class Samples:
+    """A timing series of a run (us): at most ``TRACE_MAX_SAMPLES`` values, the first
+    ones, 8 bytes each, so a long run's memory and stats file stay bounded."""
+
+    def __init__(self) -> None:
+        self.values = array("d")
+        self.dropped = 0
+
+    def append(self, value: float) -> None:
+        if len(self.values) < TRACE_MAX_SAMPLES:
+            self.values.append(value)
+        else:
+            self.dropped += 1
+
+    def __len__(self) -> int:
+        return len(self.values)
+
+    def tolist(self) -> list[float]:
+        return self.values.tolist()
 
 
 def _text(value: Any) -> str:
