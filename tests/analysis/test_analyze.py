@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import Bags, analyze
+from conftest import Bags, analyze, record
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
@@ -239,8 +239,6 @@ def test_real_time_composed_run_has_its_loop_clock_and_trace(bags: Bags, tmp_pat
     """A real-time run in the default layout (plant, EDO, controller in one process: the
     stats files are <program>.<node>.json): the plant's clock and the trace of where the
     state -> command time went are in the loop statistics."""
-    from conftest import record
-
     run = record(bags.env, tmp_path / "runs", "--mode", "realtime", "--controller", "pid",
                  "--duration", "1.5")  # fmt: skip
     assert (run / "stats" / "critical_path_sim.plant_sim.json").is_file()
