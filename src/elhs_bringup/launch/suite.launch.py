@@ -12,7 +12,7 @@ the end; run ``python -m elhs_lab.summary runs/<run>`` on the bag afterwards.
 
 For a run spread over hosts, start only some of the nodes on each host with
 ``nodes:=plant_sim`` / ``nodes:=edo,controller,recorder`` and the same
-``ROS_DOMAIN_ID`` and discovery settings (see README, "Multi-host").
+``ROS_DOMAIN_ID`` and discovery settings (see docs/multi-host.md).
 
 ``compose``: as ``make run COMPOSE=``: ``none`` (a process per node), ``control`` (EDO
 and controller in one), ``all`` (plant, EDO and controller in one with direct
