@@ -14,8 +14,9 @@ file (other keys are kept). In one run:
    ``cpu_percent_per_process``, ``cpu_percent_total``.
    ``layouts``: 10 s of each process layout (``none``: a process per node;
    ``control``: EDO + controller in one; ``all``) with the same priority: the same
-   keys, and ``trace`` (:func:`elhs_lab.latency.trace_breakdown`: where the time from
-   a state to its command goes, and which segment made each late command late).
+   keys, and ``trace`` (:func:`elhs_lab.latency.trace_breakdown`, in each run's
+   summary: where the time from a state to its command goes, and which segment made
+   each late command late); the default layout's entry is the 10 s run of step 2.
 2. The same 10 s run in real time and in lockstep: ``rmse_realtime_mm``,
    ``rmse_lockstep_mm``.
 3. The loop closed over CAN (``--plant can``, the default layout ``all``: bridge, EDO
@@ -52,8 +53,8 @@ from elhs_bringup.bench_analysis import bench_analysis
 from elhs_bringup.run import COMPOSE, make_parser, run, workspace_root
 from elhs_core.metrics import percentile
 from elhs_lab import benchreport
-from elhs_lab.latency import trace_breakdown
 from elhs_lab.revision import git_revision
+from elhs_lab.runstats import node_stats, read_stats
 
 __all__ = ["bench_pingpong", "bench_suite", "main"]
 
@@ -91,16 +92,8 @@ def _run(
     return summary
 
 
-def _trace(summary: dict[str, Any]) -> dict[str, Any]:
-    stats_dir = Path(str(summary.get("bag", ""))) / "stats"
-    stats = [json.loads(f.read_text()) for f in sorted(stats_dir.glob("*.json"))]
-    return trace_breakdown(stats)
-
-
-def bench_suite(
-    out: Path, duration: float, compose: str | None, rt: int, controller: str
-) -> dict[str, Any]:
-    s = _run(out, "realtime", duration, compose, rt, controller)
+def suite_keys(s: dict[str, Any]) -> dict[str, Any]:
+    """The suite keys of one real-time run's summary."""
     t = s.get("timing", {})
     return {
         "layout": s.get("composed"),
@@ -117,8 +110,14 @@ def bench_suite(
         "bag": s.get("bag"),
         "exit_status": s.get("exit_status"),
         "exit_reasons": s.get("exit_reasons"),
-        "trace": _trace(s),
+        "trace": s.get("trace"),
     }
+
+
+def bench_suite(
+    out: Path, duration: float, compose: str | None, rt: int, controller: str
+) -> dict[str, Any]:
+    return suite_keys(_run(out, "realtime", duration, compose, rt, controller))
 
 
 def bench_can(
@@ -138,13 +137,10 @@ def bench_can(
         "can_rmse_mm": (s.get("metrics") or {}).get("rmse_mm"),
         "can_bridge_timeouts": list(timeouts),
     }
-    stats_dir = Path(str(s.get("bag", ""))) / "stats"
-    paths = sorted(stats_dir.glob("*daq_bridge.json"))  # composed: <program>.daq_bridge.json
-    if not paths:
+    st = node_stats(read_stats(Path(str(s.get("bag", "")))), "/daq_bridge")
+    if not st:
         return result
-    stats_path = paths[0]
-    result["can_trace"] = _trace(s)
-    st = json.loads(stats_path.read_text())
+    result["can_trace"] = s.get("trace")
     c = st.get("counters", {})
     wall = float(st.get("wall_time_s") or 0.0)
     if wall > 0:
@@ -229,10 +225,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     result["lockstep_wall_time_s_10s_run"] = ls10.get("wall_time_s")
     print("bench: analysis of a 60 s lockstep run; replay of the real-time bag at 1x", flush=True)
     result.update(bench_analysis(runs, result.get("bag")))
-    print("bench: process layouts, 10 s each", flush=True)
+    print("bench: the other process layouts, 10 s each", flush=True)
     result["layouts"] = {
-        layout: bench_suite(runs, 10.0, layout, args.rt_priority, controller) for layout in COMPOSE
+        layout: bench_suite(runs, 10.0, layout, args.rt_priority, controller)
+        for layout in COMPOSE
+        if layout != rt10.get("composed")
     }
+    result["layouts"][str(rt10.get("composed"))] = suite_keys(rt10)  # the default's 10 s run
     print("bench: the real-time loop over CAN (bridge + emulator), 10 s", flush=True)
     result.update(bench_can(runs, 10.0, args.rt_priority, controller))
     print("bench: the loop over CAN, layout control, 10 s", flush=True)

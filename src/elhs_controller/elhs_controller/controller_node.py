@@ -171,8 +171,6 @@ class ControllerNode(ElhsNode):
             self.local_command_sink(self._cmd)
         fill_status(self._status, out, seq, stamp, self.controller_name, self.trajectory_name)
         self.send(self.cmd_pub, self._cmd)
-        if not stale:
-            self.mark("command_out", seq, time.monotonic())
         self.send(self.status_pub, self._status)
         self.counters["commands"] += 1
         if out.flags & FLAG_SAFE_COMMAND:

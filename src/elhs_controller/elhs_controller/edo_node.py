@@ -88,7 +88,6 @@ class EdoNode(ElhsNode):
         if self.local_sink is not None:
             self.local_sink(out, True)
         self.send(self.pub, out)
-        self.mark("estimate_out", msg.seq, time.monotonic())
 
     def diagnostic_values(self) -> dict[str, Any]:
         return dict(self.gate.counters)

@@ -54,7 +54,7 @@ from elhs_daq_bridge.udp_bus import open_bus
 from elhs_msgs.msg import BridgeStatus, CylinderState, ValveCommand
 from elhs_ros import topics
 from elhs_ros.convert import fill_state
-from elhs_ros.node import ERROR, OK, WARN, ElhsNode, Samples, spin_nodes
+from elhs_ros.node import ERROR, OK, WARN, ElhsNode, spin_nodes
 
 __all__ = ["BridgeNode", "main"]
 
@@ -116,10 +116,10 @@ class BridgeNode(ElhsNode):
         self._next_config = 0.0
         self._status_period = 1.0 / b.status_rate_hz
         self._sent_at: dict[int, float] = {}
-        self.frame_to_state_us = Samples()
-        self.command_to_frame_us = Samples()
+        self.frame_to_state_us = self.samples()
+        self.command_to_frame_us = self.samples()
         self.health = "disarmed"
-        self.latencies_us = Samples()
+        self.latencies_us = self.samples()
         self._first_sample_t: float | None = None
         self._last_sample_t = 0.0
         self.core.accepting = False  # until every endpoint is matched (no state lost)

@@ -58,6 +58,7 @@ from elhs_core.params import SuiteParams, from_mapping
 from elhs_core.trajectories import make_trajectory
 from elhs_lab.bagtable import BagContents, BagError, Topic, read_bag
 from elhs_lab.latency import trace_breakdown
+from elhs_lab.runstats import PLANT_NODES, node_stats, read_stats
 
 __all__ = ["Run", "analyze_run", "load_run", "main", "table"]
 
@@ -370,22 +371,6 @@ def _gaps(keys: Array) -> dict[str, int]:
     }
 
 
-PLANT_NODES = ("/plant_sim", "/daq_bridge")
-
-
-def _run_folder_stats(path: Path) -> dict[str, Any]:
-    folder = path if path.is_dir() else path.parent
-    out: dict[str, Any] = {}
-    stats_dir = folder / "stats"
-    if stats_dir.is_dir():
-        for f in sorted(stats_dir.glob("*.json")):
-            try:
-                out[f.stem] = json.loads(f.read_text())
-            except (OSError, ValueError):
-                continue
-    return out
-
-
 def _loop(run: Run) -> dict[str, Any]:
     s = run.series
     out: dict[str, Any] = {}
@@ -411,12 +396,9 @@ def _loop(run: Run) -> dict[str, Any]:
         f = status.col("flags").astype(np.int64)
         out["stale_commands"] = int(np.count_nonzero(f & FLAG_STALE_STATE))
         out["repeated_commands"] = int(status.count - np.unique(status.col("state_seq")).size)
-    stats = _run_folder_stats(run.path)
-    # by node name: stats/<program>.json, or <program>.<node>.json when composed
-    plant: dict[str, Any] = next(
-        (v for v in stats.values() if str(v.get("node", "")).endswith(PLANT_NODES)), {}
-    )
-    trace: dict[str, Any] = trace_breakdown(stats.values()) if stats else {"error": ""}
+    stats = read_stats(run.path)
+    plant = node_stats(stats, *PLANT_NODES)
+    trace = trace_breakdown(stats)
     if "error" not in trace:  # real time: where the state -> command time went
         out["trace"] = {
             "samples": trace["samples"],
@@ -443,7 +425,7 @@ def _loop(run: Run) -> dict[str, Any]:
         from elhs_lab.summary import compare_counts
 
         sent: dict[str, int] = {}
-        for st in stats.values():
+        for st in stats:
             for topic_name, n in (st.get("sent") or {}).items():
                 sent[topic_name] = sent.get(topic_name, 0) + int(n)
         counts = {t.name: t.count + t.undecodable for t in run.contents.topics.values()}

@@ -17,6 +17,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
+from elhs_lab.runstats import PLANT_NODES, node_stats, read_stats
+
 if TYPE_CHECKING:
     from elhs_lab.analyze import Run
 
@@ -186,9 +188,7 @@ def run_page(run: Run) -> bytes:
 def _latencies(run: Run) -> tuple[F64, str] | None:
     if run.mode != "realtime":
         return None
-    from elhs_lab.analyze import _run_folder_stats
-
-    plant = _run_folder_stats(run.path).get("plant_sim", {})
+    plant = node_stats(read_stats(run.path), *PLANT_NODES)
     if plant.get("latencies_us"):
         return np.asarray(plant["latencies_us"], float), "state -> command latency, plant clock"
     s = run.series

@@ -27,6 +27,8 @@ from typing import Any
 
 import numpy as np
 
+from elhs_lab.runstats import PLANT_NODES, node_stats
+
 __all__ = ["SEGMENTS", "trace_breakdown"]
 
 SEGMENTS = ("plant_to_edo", "edo_to_controller", "controller_law", "controller_to_plant")
@@ -43,13 +45,6 @@ def _events(stats: Mapping[str, Any]) -> dict[str, dict[int, float]]:
     return out
 
 
-def _node(stats: Iterable[Mapping[str, Any]], *suffixes: str) -> dict[str, dict[int, float]]:
-    for s in stats:
-        if str(s.get("node", "")).endswith(suffixes):
-            return _events(s)
-    return {}
-
-
 def _summary_us(values: np.ndarray) -> dict[str, float]:
     if values.size == 0:
         return {}
@@ -60,9 +55,9 @@ def _summary_us(values: np.ndarray) -> dict[str, float]:
 def trace_breakdown(stats: Iterable[Mapping[str, Any]]) -> dict[str, Any]:
     """The segments of every traced sample, and of the late ones (see the module doc)."""
     stats = list(stats)
-    plant = _node(stats, "/plant_sim", "/daq_bridge")
-    edo = _node(stats, "/edo")
-    ctl = _node(stats, "/controller")
+    plant = _events(node_stats(stats, *PLANT_NODES))
+    edo = _events(node_stats(stats, "/edo"))
+    ctl = _events(node_stats(stats, "/controller"))
     need = (
         (plant, "state_out"),
         (plant, "command_in"),

@@ -23,6 +23,8 @@ import yaml
 
 from elhs_core.metrics import compute_metrics
 from elhs_lab.bag import BagDecoder, read_metadata_records, read_records
+from elhs_lab.latency import trace_breakdown
+from elhs_lab.runstats import PLANT_NODES, node_stats, read_stats
 
 __all__ = ["BagSeries", "compare_counts", "load_series", "main", "summarize"]
 
@@ -123,22 +125,16 @@ def summarize(run_dir: Path, extra: dict[str, Any] | None = None) -> dict[str, A
     if len(rows) >= 2:
         a = np.array(rows, dtype=np.float64)
         metrics = compute_metrics(a[:, 0], a[:, 1], a[:, 2], a[:, 3], a[:, 4]).as_dict_mm()
-    stats = []
-    stats_dir = run_dir / "stats"
-    if stats_dir.is_dir():
-        stats = [json.loads(f.read_text()) for f in sorted(stats_dir.glob("*.json"))]
+    stats = read_stats(run_dir)
     table, missing = compare_counts(series.counts, _sent_counts(stats))
     extra_msgs = table.pop("_total")["extra"]
     foreign: dict[str, list[str]] = {}
     for st in stats:
         for topic, names in (st.get("foreign_publishers") or {}).items():
             foreign[topic] = sorted(set(foreign.get(topic, [])) | set(names))
-    controller: dict[str, Any] = next(
-        (s for s in stats if s.get("node", "").endswith("/controller")), {}
-    )
-    plant: dict[str, Any] = next(
-        (s for s in stats if s.get("node", "").endswith(("plant_sim", "daq_bridge"))), {}
-    )
+    controller = node_stats(stats, "/controller")
+    plant = node_stats(stats, *PLANT_NODES)
+    trace = trace_breakdown(stats)
     summary: dict[str, Any] = {
         "bag": str(run_dir),
         "controller": series.run_metadata.get("controller"),
@@ -159,6 +155,8 @@ def summarize(run_dir: Path, extra: dict[str, Any] | None = None) -> dict[str, A
         "controller_counters": controller.get("counters", {}),
         "undecodable_messages": series.undecodable,
     }
+    if "error" not in trace:  # real time: where the state -> command time went
+        summary["trace"] = trace
     if extra:
         summary.update(extra)
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=_json) + "\n")
@@ -216,6 +214,14 @@ def format_summary(s: dict[str, Any]) -> str:
         if "fresh_command_ratio" in t:
             line += f"; fresh {t['fresh_command_ratio']:.4f}"
         lines.append(line)
+    tr = s.get("trace") or {}
+    if tr.get("late_commands"):
+        share = tr["largest_segment_of_late"]
+        worst = max(share, key=share.get)
+        lines.append(
+            f"  late commands        {tr['late_commands']} of {tr['samples']}; most made late "
+            f"by {worst.replace('_', ' ')} ({100 * share[worst]:.0f} %)"
+        )
     if s.get("cpu_percent"):
         lines.append(
             "  CPU                  "

@@ -53,7 +53,7 @@ from elhs_core.valve_side import (
 from elhs_msgs.msg import CylinderState, PlantGroundTruth, ValveCommand
 from elhs_ros import topics
 from elhs_ros.convert import fill_state, fill_truth, set_stamp
-from elhs_ros.node import OK, WARN, ElhsNode, Samples, spin_nodes
+from elhs_ros.node import OK, WARN, ElhsNode, spin_nodes
 
 __all__ = ["PlantSimNode", "main"]
 
@@ -109,9 +109,9 @@ class PlantSimNode(ElhsNode):
         # what the last step applied: it goes out with the next sample
         self._applied = Applied(SAFE_COMMAND_V, 0, False)
         self._had_command = False
-        self.latencies_us = Samples()  # every command of a published sample
+        self.latencies_us = self.samples()  # every command of a published sample
         self._sent_at: dict[int, float] = {}  # real time: publication time per seq
-        self.periods_us = Samples()
+        self.periods_us = self.samples()
         self.t_start = 0.0
         self.t_end = 0.0
         self.health = "waiting for start"

@@ -99,6 +99,7 @@ class ElhsNode(Node):
         self.tracing = self.mode == "realtime"
         self._trace: dict[str, tuple[array[int], array[float]]] = {}
         self._trace_full = False
+        self._series: list[Samples] = []
         self._diag_pub = self.create_publisher(
             DiagnosticArray, topics.DIAGNOSTICS, topics.diagnostics_qos()
         )
@@ -202,6 +203,12 @@ class ElhsNode(Node):
             else:
                 self._trace_full = True
 
+    def samples(self) -> Samples:
+        """A timing series of this node for its stats file (bounded, see ``Samples``)."""
+        series = Samples()
+        self._series.append(series)
+        return series
+
     def count(self, name: str, n: int = 1) -> None:
         self.counters[name] = self.counters.get(name, 0) + n
 
@@ -247,7 +254,8 @@ class ElhsNode(Node):
             "trace": {
                 k: {"seq": seq.tolist(), "t_s": t.tolist()} for k, (seq, t) in self._trace.items()
             },
-            "trace_full": self._trace_full,  # only the first TRACE_MAX_SAMPLES were kept
+            # the trace and the timing series keep their first TRACE_MAX_SAMPLES only
+            "series_full": self._trace_full or any(x.full for x in self._series),
         }
 
     # -- diagnostics ---------------------------------------------------------------
@@ -292,16 +300,14 @@ class Samples:
 
     def __init__(self) -> None:
         self.values = array("d")
-        self.dropped = 0
+
+    @property
+    def full(self) -> bool:
+        return len(self.values) >= TRACE_MAX_SAMPLES
 
     def append(self, value: float) -> None:
         if len(self.values) < TRACE_MAX_SAMPLES:
             self.values.append(value)
-        else:
-            self.dropped += 1
-
-    def __len__(self) -> int:
-        return len(self.values)
 
     def tolist(self) -> list[float]:
         return self.values.tolist()
