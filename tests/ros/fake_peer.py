@@ -396,6 +396,19 @@ def future_command(node: Node) -> dict[str, Any]:
     return {"states": states, "applied": applied, "sent": sent}
 
 
+def wait_control_nodes_ready(node: Node, diags: dict[str, Any], timeout_s: float = 30.0) -> None:
+    """Waits, as the orchestrator does, until the real EDO and controller report
+    ``ready`` on /diagnostics: their inputs matched and this peer known by name (until
+    then their source guards do not trust it, and every state gets the safe command)."""
+    names = [f"{NAMESPACE}/edo", f"{NAMESPACE}/controller"]
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if all(diags.get(n, {}).get("values", {}).get("ready") == "true" for n in names):
+            return
+        spin_for(node, 0.05)
+    raise SystemExit(f"not ready: {diags}")
+
+
 def _lockstep_plant(
     node: Node, positions: dict[int, float], extra: dict[int, tuple[int, float]]
 ) -> dict[str, Any]:
@@ -425,6 +438,7 @@ def _lockstep_plant(
     )
     node.create_subscription(DiagnosticArray, "/diagnostics", _diag_values(diags), QOS)
     wait_matched(node, [pub, *list(node.subscriptions)[:3]])
+    wait_control_nodes_ready(node, diags)
     for k in sorted(positions):
         if k in extra:
             seq, x = extra[k]
@@ -482,6 +496,7 @@ def garbage_state(node: Node) -> dict[str, Any]:
     node.create_subscription(ObserverEstimate, "/elhs/estimate", lambda m: None, QOS)
     node.create_subscription(DiagnosticArray, "/diagnostics", _diag_values(diags), QOS)
     wait_matched(node, [pub, *list(node.subscriptions)[:2]])
+    wait_control_nodes_ready(node, diags)
     for k in range(20):
         if k == 10:
             for data in GARBAGE:

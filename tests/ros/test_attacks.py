@@ -263,7 +263,7 @@ def test_undecodable_states_are_counted_and_nothing_crashes(
     # the good states around the garbage were all answered with real commands
     cmds = _int_keys(r["commands"])
     assert sorted(cmds) == list(range(20))
-    assert all(not flags & CMD_SAFE for _, flags in cmds.values()), cmds
+    assert all(not flags & CMD_SAFE for _, flags in cmds.values()), (cmds, r["controller"])
 
 
 def test_unknown_node_parameter_names_the_closest_and_exits_2(
