@@ -102,6 +102,26 @@ def wait_matched(node: Node, endpoints: list[Any], timeout_s: float = 30.0) -> N
     raise SystemExit("peers not matched")
 
 
+def wait_sources_known(node: Node, target: str, timeout_s: float = 30.0) -> None:
+    """Waits until node ``target`` (FQN) reports on /diagnostics that every source it
+    trusts is named in its graph: before that, it answers this peer's data with the safe
+    command, as it would an unnamed (possibly foreign) publisher's."""
+    known: dict[str, str] = {}
+
+    def on_diag(msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            for kv in st.values:
+                if kv.key == "sources known":
+                    known[st.name] = kv.value
+
+    sub = node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, QOS)
+    try:
+        if not spin_until(lambda: known.get(target) == "true", timeout_s):
+            raise SystemExit(f"{target}: sources not known ({known})")
+    finally:
+        node.destroy_subscription(sub)
+
+
 def state(seq: int, x: float = 0.0) -> CylinderState:
     msg = CylinderState()
     msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(seq * 1_000_000, 1_000_000_000)
@@ -137,6 +157,7 @@ def nan_state(node: Node) -> dict[str, Any]:
     )
     est_sub = node.create_subscription(ObserverEstimate, "/elhs/estimate", lambda m: None, QOS)
     wait_matched(node, [pub, est_sub, *node.subscriptions])
+    wait_sources_known(node, f"{NAMESPACE}/controller")
     t_next = time.monotonic()
     sent_at: dict[int, float] = {}
     for seq in range(351):
@@ -268,6 +289,7 @@ def set_params(node: Node) -> dict[str, Any]:
     cmds: list[ValveCommand] = []
     csub = node.create_subscription(ValveCommand, "/elhs/command", cmds.append, QOS)
     wait_matched(node, [spub, epub, csub])
+    wait_sources_known(node, f"{NAMESPACE}/controller")
     for seq in range(20):
         publish_sample(spub, epub, seq, 0.002)
         spin_for(node, 0.002)
@@ -565,6 +587,7 @@ def safe_command(node: Node) -> dict[str, Any]:
         QOS,
     )
     wait_matched(node, [spub, epub, *node.subscriptions])
+    wait_sources_known(node, f"{NAMESPACE}/controller")
 
     def sample(seq: int) -> None:
         publish_sample(spub, epub, seq, 0.002)

@@ -275,8 +275,9 @@ class ElhsNode(Node):
             {f"subscribers {p.topic_name}": p.get_subscription_count() for p in self.stream_pubs}
         )
         values.update(self.counters)
+        # every source's publisher named in the graph (until then its data is not used)
+        values["sources known"] = all(g.settled for g in self.source_guards)
         for guard in self.source_guards:
-            guard.refresh()
             if guard.foreign:
                 values[f"foreign publishers {guard.topic}"] = ",".join(sorted(guard.foreign))
                 values[f"untrusted messages {guard.topic}"] = guard.untrusted_messages
