@@ -339,9 +339,10 @@ def _command(seq: int, voltage_v: float) -> ValveCommand:
     return cmd
 
 
-def impostor(node: Node, start: int = 300, stop: int = 1500) -> dict[str, Any]:
-    """A second process publishing 5 V on `command` with matching seqs, from state
-    ``start`` to state ``stop``, against a real-time suite; then it leaves."""
+def impostor(node: Node, first: int = 300, count: int = 1200) -> dict[str, Any]:
+    """A second process publishing 5 V on `command` with matching seqs, for ``count``
+    states from state ``first`` (or 100 states after the first it sees, if it joins the
+    run later: on a loaded machine it may), against a real-time suite; then it leaves."""
     diags: dict[str, Any] = {}
     node.create_subscription(DiagnosticArray, "/diagnostics", _diag_values(diags), QOS)
     truth: dict[int, float] = {}
@@ -355,9 +356,14 @@ def impostor(node: Node, start: int = 300, stop: int = 1500) -> dict[str, Any]:
     sent: list[int] = []
     states: list[tuple[int, int, float]] = []
     left = [False]
+    window: list[int] = []  # [start, stop)
 
     def on_state(m: CylinderState) -> None:
         states.append((m.seq, m.flags, m.valve_command_v))
+        if not window:
+            start = max(first, m.seq + 100)
+            window[:] = [start, start + count]
+        start, stop = window
         if pub[0] is None and not left[0] and m.seq >= start - 100:
             pub[0] = node.create_publisher(ValveCommand, "/elhs/command", QOS)
         if pub[0] is not None and start <= m.seq < stop:

@@ -55,6 +55,11 @@ def _one_line_exit_2(env: dict[str, str], package: str, exe: str, *args: str) ->
 
 # -- 4. an impostor on `command` ---------------------------------------------------------
 
+REFUSAL_WITHIN_SAMPLES = 200
+"""The plant refuses the topic within this many samples (ms) of the impostor's first
+message: the time discovery takes to match its writer on this 2-core machine under the
+suite's load (seen up to ~60)."""
+
 
 @pytest.mark.parametrize("compose", ["none", "all"])
 def test_impostor_on_command_never_drives_the_valve_and_the_run_fails(
@@ -75,7 +80,7 @@ def test_impostor_on_command_never_drives_the_valve_and_the_run_fails(
             "--controller",
             "pid",
             "--duration",
-            "3",
+            "5",  # the impostor's 1200 states fit even if it joins 3 s late
             "--quiet",
             "--out",
             str(tmp_path),
@@ -92,22 +97,32 @@ def test_impostor_on_command_never_drives_the_valve_and_the_run_fails(
     finally:
         kill_group(run)
     sent = r["sent"]
-    assert len(sent) >= 1000, "the impostor did not get to publish"  # states 300..1499
+    # its publisher was there from its first message to its last (it answers the states
+    # it sees; on a loaded machine it may not see every one)
+    assert sent and sent[-1] - sent[0] >= 1000, "the impostor did not get to publish"
     # what the valve applied: the ground truth of every sample, from the bag
     (run_dir,) = [p for p in tmp_path.iterdir() if p.is_dir()]
     msgs = decode_bag(run_dir)
     truth = {m.seq: m.valve_command_applied_v for m in msgs["/elhs/truth"]}
-    assert len(truth) >= 2900, len(truth)
+    assert len(truth) >= 4900, len(truth)
     assert 5.0 not in truth.values()
     assert all(abs(v) < 4.0 for v in truth.values()), max(truth.values(), key=abs)
-    # and what the states say it applied: never 5 V; while the impostor published
-    # (after its first message reached the plant) the safe command, refused
+    # and what the states say it applied: never 5 V; from the plant's first refusal,
+    # soon after the impostor's first message (when discovery has matched it: nothing
+    # outside the plant can see that instant), until it left: the safe command, refused
     states = {m.seq: m for m in msgs["/elhs/state"]}
     assert all(m.valve_command_v != 5.0 for m in states.values())
-    during = [states[k] for k in range(sent[0] + 5, sent[-1]) if k in states]
-    assert len(during) >= 900
-    assert all(m.valve_command_v == 0.0 for m in during)
-    assert all(m.flags & SAFE_ACTIVE and m.flags & CMD_REFUSED for m in during)
+    refused_from = min(k for k, m in states.items() if k >= sent[0] and m.flags & CMD_REFUSED)
+    print(f"first refusal {refused_from - sent[0]} samples after the first foreign message")
+    assert refused_from - sent[0] <= REFUSAL_WITHIN_SAMPLES, (refused_from, sent[0])
+    during = [states[k] for k in range(refused_from, sent[-1]) if k in states]
+    assert len(during) >= 1000 - REFUSAL_WITHIN_SAMPLES
+    bad = [(m.seq, m.valve_command_v, m.flags) for m in during if m.valve_command_v != 0.0]
+    assert not bad, (sent[0], sent[-1], bad[:20])
+    bad = [
+        (m.seq, m.flags) for m in during if not (m.flags & SAFE_ACTIVE and m.flags & CMD_REFUSED)
+    ]
+    assert not bad, bad[:20]
     assert all(truth[m.seq] == 0.0 for m in during if m.seq in truth)
     # the plant named the intruder on /diagnostics, at ERROR level
     assert r["plant_max_level"] == ERROR, r["plant_error_messages"]
