@@ -39,6 +39,19 @@ RESULTS = {
         },
         "all": {"fresh_command_ratio": 1.0, "trace": {"error": "no complete trace"}},
     },
+    "pingpong_variants": {
+        "processes_bounded": {
+            "layout": "processes",
+            "message": "bounded",
+            "datasharing_allowed": True,
+            "rtt_us_p50": 301.5,
+            "rtt_us_p99": 702.25,
+            "rtt_us_max": 1999.0,
+            "lost": 0,
+            "datasharing_segments": 2,
+        },
+        "one_process_unbounded": {"error": "ping exited 1"},
+    },
 }
 
 
@@ -56,6 +69,9 @@ def test_page_shows_each_measured_value_and_where_it_came_from() -> None:
     assert "| none | 488 of 9999 | 239.0 / 1363.0 |" in page
     assert "controller -> plant 41 %" in page and "control law 0 %" not in page
     assert "| all | " in page and "| all | 0 of" not in page
+    # the floor by transport, and a variant that failed says so
+    assert "| processes_bounded | two | bounded | yes | 301.5 / 702.2 / 1999.0 | 0 | 2 |" in page
+    assert "| one_process_unbounded | | | | ping exited 1 | | |" in page
     # keys that were not measured get no row
     assert "plant_step_us_median" not in page and "rmse_lockstep_mm" not in page
 

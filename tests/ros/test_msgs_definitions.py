@@ -201,3 +201,14 @@ def test_core_flag_bits_match_the_messages() -> None:
     )
     for name in ("SAFE_COMMAND_ACTIVE", "COMMAND_INVALID", "COMMAND_TIMEOUT", "COMMAND_REFUSED"):
         assert getattr(valve_side, "FLAG_" + name) == getattr(CylinderState, "FLAG_" + name)
+
+
+def test_bounded_sample_is_a_fixed_size_type() -> None:
+    """The transport experiment's message has no string and no unbounded sequence (the
+    condition for Fast DDS's data sharing)."""
+    assert elhs.BoundedSample.get_fields_and_field_types() == {
+        "stamp": "builtin_interfaces/Time",
+        "seq": U64,
+        "values": "double[6]",
+        "flags": U32,
+    }

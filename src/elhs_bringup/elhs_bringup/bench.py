@@ -28,7 +28,10 @@ file (other keys are kept). In one run:
    ``can_layouts``: the same for the layout ``control`` beside it.
 4. The floor, :mod:`elhs_bringup.pingpong`, 10 s at 1 kHz with the same message sizes,
    QoS, executor and priority: ``rclpy_pingpong_rtt_us_p50/_p99`` and
-   ``state_to_command_latency_p99_over_pingpong_rtt_p99``.
+   ``state_to_command_latency_p99_over_pingpong_rtt_p99``; ``pingpong_variants``: the
+   same floor with a bounded message type, with it and Fast DDS data sharing allowed
+   (config/fastdds_datasharing.xml; the segments it made are counted), and with both
+   nodes in one process (intra-process delivery).
 
 ``--variants`` adds 10 s real-time runs without real-time priority under
 ``suite_variants``. ``--markdown
@@ -159,46 +162,89 @@ def bench_can(
     return result
 
 
-def bench_pingpong(duration: float, rt: int) -> dict[str, Any]:
+PINGPONG_VARIANTS = (
+    # (name, layout: two processes or one, --message, Fast DDS data sharing allowed)
+    ("processes_unbounded", "processes", "unbounded", False),
+    ("processes_bounded", "processes", "bounded", False),
+    ("processes_bounded_datasharing", "processes", "bounded", True),
+    ("one_process_unbounded", "both", "unbounded", False),
+)
+DATASHARING_PROFILES = "config/fastdds_datasharing.xml"
+
+
+def run_pingpong(
+    duration: float, rt: int, layout: str, message: str, datasharing: bool = False
+) -> dict[str, Any]:
+    """One ping-pong: ``layout`` ``processes`` (echo apart) or ``both`` (one process);
+    ``datasharing``: the endpoints take their QoS from :data:`DATASHARING_PROFILES`
+    (rmw_fastrtps otherwise turns data sharing off)."""
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     if rt:
         env["ELHS_RT_PRIORITY"] = str(rt)
+    if datasharing:
+        env["RMW_FASTRTPS_USE_QOS_FROM_XML"] = "1"
+        env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(workspace_root() / DATASHARING_PROFILES)
+    mod = [sys.executable, "-m", "elhs_bringup.pingpong"]
     with tempfile.TemporaryDirectory() as tmp:
         stats = Path(tmp) / "ping.json"
-        mod = [sys.executable, "-m", "elhs_bringup.pingpong"]
-        echo = subprocess.Popen([*mod, "echo"], env=env, stdout=subprocess.DEVNULL)
+        role = "ping" if layout == "processes" else "both"
+        args = ["--duration", str(duration), "--message", message]
+        echo = None
+        if layout == "processes":
+            echo = subprocess.Popen(
+                [*mod, "echo", "--message", message], env=env, stdout=subprocess.DEVNULL
+            )
         try:
             ping = subprocess.run(
-                [
-                    *mod,
-                    "ping",
-                    "--duration",
-                    str(duration),
-                    "--ros-args",
-                    "-p",
-                    f"stats_file:={stats}",
-                ],
+                [*mod, role, *args, "--ros-args", "-p", f"stats_file:={stats}"],
                 env=env,
                 timeout=duration + 60,
                 check=False,
             )
         finally:
-            echo.terminate()
-            try:
-                echo.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                echo.kill()
+            if echo is not None:
+                echo.terminate()
+                try:
+                    echo.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    echo.kill()
+        if layout != "processes":  # two nodes in one process: a stats file per node
+            stats = stats.with_name("ping.pingpong_ping.json")
         if ping.returncode != 0 or not stats.exists():
-            return {"rclpy_pingpong_error": f"ping exited {ping.returncode}"}
+            return {"error": f"ping exited {ping.returncode}"}
         data = json.loads(stats.read_text())
     rtt = data["rtt_us"]
     return {
-        "rclpy_pingpong_rtt_us_p50": percentile(rtt, 50),
-        "rclpy_pingpong_rtt_us_p99": percentile(rtt, 99),
-        "rclpy_pingpong_rtt_us_max": max(rtt),
-        "rclpy_pingpong_lost": data["pings"] - len(rtt),
-        "rclpy_pingpong_period_us_p99": percentile(data["periods_us"], 99),
+        "layout": layout,
+        "message": message,
+        "datasharing_allowed": datasharing,
+        "rtt_us_p50": percentile(rtt, 50),
+        "rtt_us_p99": percentile(rtt, 99),
+        "rtt_us_max": max(rtt),
+        "lost": data["pings"] - len(rtt),
+        "period_us_p99": percentile(data["periods_us"], 99),
+        "datasharing_segments": data.get("datasharing_segments", 0),
+    }
+
+
+def bench_pingpong(duration: float, rt: int) -> dict[str, Any]:
+    """The floor (two processes, the suite's messages) under the historic keys, and the
+    three transports side by side under ``pingpong_variants``."""
+    variants = {
+        name: run_pingpong(duration, rt, layout, message, datasharing)
+        for name, layout, message, datasharing in PINGPONG_VARIANTS
+    }
+    floor = variants["processes_unbounded"]
+    if "error" in floor:
+        return {"rclpy_pingpong_error": floor["error"], "pingpong_variants": variants}
+    return {
+        "rclpy_pingpong_rtt_us_p50": floor["rtt_us_p50"],
+        "rclpy_pingpong_rtt_us_p99": floor["rtt_us_p99"],
+        "rclpy_pingpong_rtt_us_max": floor["rtt_us_max"],
+        "rclpy_pingpong_lost": floor["lost"],
+        "rclpy_pingpong_period_us_p99": floor["period_us_p99"],
+        "pingpong_variants": variants,
     }
 
 
@@ -238,7 +284,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     result["can_layouts"] = {
         "control": bench_can(runs, 10.0, args.rt_priority, controller, compose="control")
     }
-    print("bench: rclpy ping-pong floor", flush=True)
+    print("bench: rclpy ping-pong floor (three transports, 10 s each)", flush=True)
     result.update(bench_pingpong(10.0, args.rt_priority))
     p99 = result.get("state_to_command_latency_us_p99")
     floor = result.get("rclpy_pingpong_rtt_us_p99")

@@ -209,6 +209,21 @@ def render(results: Mapping[str, Any]) -> str:
             "",
             *_trace_table(layouts),
         ]
+    floors = results.get("pingpong_variants")
+    if isinstance(floors, Mapping) and floors:
+        lines += [
+            "",
+            "## The floor by transport (`python -m elhs_bringup.pingpong`, 10 s each)",
+            "",
+            "The bare rclpy round trip at 1 kHz with the suite's QoS, executor and priority:"
+            " the suite's messages (a Header with a string: not bounded) or a bounded one"
+            " (elhs_msgs/BoundedSample), with Fast DDS data sharing allowed or not"
+            " (rmw_fastrtps turns it off unless the endpoints take their QoS from XML:"
+            " config/fastdds_datasharing.xml; the segments it made are counted), in two"
+            " processes or in one (intra-process delivery).",
+            "",
+            *_floor_table(floors),
+        ]
     variants = results.get("suite_variants")
     if isinstance(variants, Mapping) and variants:
         lines += [
@@ -228,6 +243,28 @@ def _variant_table(variants: Mapping[str, Any], first: str) -> list[str]:
             fmt(v.get(key)) if v.get(key) is not None else "" for key, _, _, fmt in VARIANT_COLUMNS
         )
         out.append(f"| {name} | {cells} |")
+    return out
+
+
+def _floor_table(floors: Mapping[str, Any]) -> list[str]:
+    out = [
+        "| variant | processes | message | data sharing allowed |"
+        " round trip p50 / p99 / max (us) | lost | data-sharing segments |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name, v in floors.items():
+        if not isinstance(v, Mapping):
+            continue
+        if "error" in v:
+            out.append(f"| {name} | | | | {v['error']} | | |")
+            continue
+        procs = "two" if v.get("layout") == "processes" else "one"
+        rtt = " / ".join(US(v.get(k)) for k in ("rtt_us_p50", "rtt_us_p99", "rtt_us_max"))
+        allowed = "yes" if v.get("datasharing_allowed") else "no"
+        out.append(
+            f"| {name} | {procs} | {v.get('message')} | {allowed} | {rtt} | {v.get('lost')} |"
+            f" {v.get('datasharing_segments')} |"
+        )
     return out
 
 
