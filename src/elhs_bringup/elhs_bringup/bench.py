@@ -284,7 +284,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     result["can_layouts"] = {
         "control": bench_can(runs, 10.0, args.rt_priority, controller, compose="control")
     }
-    print("bench: rclpy ping-pong floor (three transports, 10 s each)", flush=True)
+    print("bench: rclpy ping-pong floor (four transports, 10 s each)", flush=True)
     result.update(bench_pingpong(10.0, args.rt_priority))
     p99 = result.get("state_to_command_latency_us_p99")
     floor = result.get("rclpy_pingpong_rtt_us_p99")
