@@ -40,7 +40,8 @@ SHM = "/dev/shm"
 
 
 def datasharing_segments() -> set[str]:
-    """Fast DDS's data-sharing pools on this host (one file per writer using it)."""
+    """Fast DDS's data-sharing segments on this host (a writer's pool, a reader's
+    notification: they exist only while an endpoint uses data sharing)."""
     try:
         return {n for n in os.listdir(SHM) if n.startswith("fast_datasharing")}
     except OSError:
