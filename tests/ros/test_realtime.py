@@ -8,12 +8,17 @@ the latency and stale-command counts are reported.
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 from suite_util import one_line_error, run_suite
+
+import elhs_bringup.run as run_module
+from elhs_bringup.run import DEFAULT_RT_PRIORITY, fifo_permitted, resolve_rt_priority
+from elhs_core.errors import ParameterError
 
 # (--compose, the stats file of the plant: which process it ran in)
 LAYOUTS = [
@@ -59,6 +64,31 @@ def test_realtime_run(
     assert summary["missing_messages"] == 0
     assert summary["mode"] == "realtime"
     assert (run_dir / "metadata.yaml").exists()
+    # the default priority: the plant and control processes at SCHED_FIFO 20 where the
+    # user may (root here), the recorder at normal priority
+    rt = DEFAULT_RT_PRIORITY if fifo_permitted(DEFAULT_RT_PRIORITY) else 0
+    assert summary["rt_priority"] == rt
+    sched = {
+        f.name: json.loads(f.read_text())["scheduler"] for f in (run_dir / "stats").glob("*.json")
+    }
+    for name, got in sched.items():
+        want = {"policy": "fifo", "priority": rt} if rt and "recorder" not in name else None
+        assert got == (want or {"policy": "other", "priority": 0}), (name, got)
+
+
+def test_rt_priority_default_and_range(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Lockstep: normal priority; real time: the default when permitted, else normal
+    with a note; an explicit value is taken as given, within 0-99."""
+    assert resolve_rt_priority(None, "lockstep") == (0, "")
+    assert resolve_rt_priority(0, "realtime") == (0, "")
+    assert resolve_rt_priority(50, "realtime") == (50, "")
+    with pytest.raises(ParameterError, match="--rt-priority"):
+        resolve_rt_priority(100, "realtime")
+    monkeypatch.setattr(run_module, "fifo_permitted", lambda priority: False)
+    prio, note = resolve_rt_priority(None, "realtime")
+    assert prio == 0 and "not permitted" in note
+    monkeypatch.setattr(run_module, "fifo_permitted", lambda priority: True)
+    assert resolve_rt_priority(None, "realtime") == (DEFAULT_RT_PRIORITY, "")
 
 
 def test_compose_all_is_refused_in_lockstep(ros_child_env: dict[str, str]) -> None:

@@ -153,6 +153,42 @@ def check_compose(compose: str, mode: str) -> None:
         )
 
 
+DEFAULT_RT_PRIORITY = 20
+"""SCHED_FIFO priority of the plant and control processes of a real-time run unless
+``--rt-priority`` says otherwise (the recorder stays at normal priority)."""
+
+
+def fifo_permitted(priority: int) -> bool:
+    """Whether this user may run a process at SCHED_FIFO ``priority`` (root, CAP_SYS_NICE
+    or an rtprio limit; a container may refuse even root): tried in a short child."""
+    probe = f"import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param({priority}))"
+    try:
+        done = subprocess.run(
+            [sys.executable, "-S", "-c", probe], capture_output=True, timeout=10, check=False
+        )
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+    return done.returncode == 0
+
+
+def resolve_rt_priority(requested: int | None, mode: str) -> tuple[int, str]:
+    """The priority a run uses, and a note for the operator when the default could not
+    be had: ``requested`` None is the default (real time: DEFAULT_RT_PRIORITY if
+    permitted, else normal priority; lockstep: normal, nothing waits on the clock)."""
+    if requested is not None:
+        if not 0 <= requested <= 99:
+            raise ParameterError("--rt-priority", requested, "0 (normal priority) to 99")
+        return requested, ""
+    if mode != "realtime":
+        return 0, ""
+    if fifo_permitted(DEFAULT_RT_PRIORITY):
+        return DEFAULT_RT_PRIORITY, ""
+    return 0, (
+        f"SCHED_FIFO {DEFAULT_RT_PRIORITY} is not permitted for this user: normal priority "
+        "(the loop meets its deadlines less often; docs/node-suite.md, real-time priority)"
+    )
+
+
 def free_port() -> int:
     """A free UDP port on 127.0.0.1 (for the CAN link of ``--plant can``)."""
     import socket
@@ -717,8 +753,9 @@ def make_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--rt-priority",
         type=int,
-        default=0,
-        help="real time: SCHED_FIFO priority (1-99) of plant and control nodes (0: normal)",
+        default=None,
+        help="SCHED_FIFO priority (1-99) of plant and control nodes, 0: normal priority "
+        f"(default: {DEFAULT_RT_PRIORITY} in realtime when permitted, else 0)",
     )
     parser.add_argument("--out", default="runs", help="parent of the run folder")
     parser.add_argument("--quiet", action="store_true")
@@ -733,6 +770,7 @@ def run(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
     check_node_overrides(node_params)  # before anything starts: exit 2, no run folder
     compose = default_compose(args.mode) if args.compose is None else args.compose
     check_compose(compose, args.mode)
+    rt_priority, rt_note = resolve_rt_priority(args.rt_priority, args.mode)
     run_dir = Path(args.out) / run_folder_name(params.controller.name, params.trajectory.name)
     n = 1
     while run_dir.exists():  # two runs in the same second
@@ -744,7 +782,7 @@ def run(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
         args.mode,
         compose,
         node_params,
-        rt_priority=args.rt_priority,
+        rt_priority=rt_priority,
         plant=args.plant,
     )
     if not args.quiet:
@@ -753,6 +791,8 @@ def run(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
             f"{params.loop.duration_s:g} s, {args.mode}, preset {params.preset} -> {run_dir}/",
             flush=True,
         )
+    if rt_note:
+        print(f"run: note: {rt_note}", flush=True)
     stop = [False]
 
     def _on_signal(signum: int, frame: Any) -> None:
@@ -781,7 +821,7 @@ def run(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
         "wall_time_s": (suite.t_done - suite.t_started) if suite.t_done else None,
         "error": error or None,
         "composed": suite.compose,
-        "rt_priority": args.rt_priority,
+        "rt_priority": rt_priority,
         "cpu_percent": suite.cpu_percent() if suite.t_done else {},
         "timing": timing_stats(suite.stats_path(suite.plant_node)),
         "plant_kind": args.plant,

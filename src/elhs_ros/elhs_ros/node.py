@@ -256,6 +256,7 @@ class ElhsNode(Node):
             },
             # the trace and the timing series keep their first TRACE_MAX_SAMPLES only
             "series_full": self._trace_full or any(x.full for x in self._series),
+            "scheduler": _scheduler(),
         }
 
     # -- diagnostics ---------------------------------------------------------------
@@ -334,6 +335,16 @@ def _tight_timer_slack() -> None:
         ctypes.CDLL(None).prctl(29, 1000, 0, 0, 0)  # PR_SET_TIMERSLACK, ns
     except (OSError, AttributeError):
         pass
+
+
+def _scheduler() -> dict[str, Any]:
+    """The process's scheduling policy and priority (what ELHS_RT_PRIORITY obtained)."""
+    try:
+        policy = os.sched_getscheduler(0)
+        priority = os.sched_getparam(0).sched_priority
+    except (OSError, AttributeError):
+        return {"policy": "unknown", "priority": 0}
+    return {"policy": "fifo" if policy == os.SCHED_FIFO else "other", "priority": priority}
 
 
 def _realtime_priority() -> None:
