@@ -93,10 +93,9 @@ test: $(SETUP_STAMP)
 	$(WITH_ENV) python -m pytest tests -q
 
 bench: $(SETUP_STAMP)
-	@echo "==> bench -> results/bench.json, docs/benchmarks-results.md"
+	@echo "==> bench: the core -> results/bench.json"
 	@mkdir -p results
-	$(WITH_ENV) python -m elhs_lab.bench --out results/bench.json \
-		--markdown docs/benchmarks-results.md
+	$(WITH_ENV) python -m elhs_lab.bench --out results/bench.json
 	@echo "==> bench: node suite in real time -> results/bench.json, docs/benchmarks-results.md"
 	$(WITH_ENV) python -m elhs_bringup.bench --out results/bench.json \
 		--markdown docs/benchmarks-results.md

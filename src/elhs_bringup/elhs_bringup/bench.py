@@ -257,6 +257,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--runs", default="runs/bench", help="where the bench runs go")
     parser.add_argument("--markdown", type=Path, help="also write the results page here")
     args = parser.parse_args(argv)
+    revision = git_revision(workspace_root())  # of the tree measured, before any page is written
     controller = "gismc_ppc"
     runs = Path(args.runs)
     compose = None  # the default layout of a real-time run
@@ -310,7 +311,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "qos": "reliable, volatile, keep_last (writers 1000, control readers 10)",
         "bench_wall_time_s": round(time.monotonic() - started, 1),
         "processor_count": os.cpu_count() or 0,
-        "git_revision": git_revision(workspace_root()),
+        "git_revision": revision,
         "utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
     out = Path(args.out)
