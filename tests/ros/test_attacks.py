@@ -28,6 +28,8 @@ from suite_util import (
 )
 
 from elhs_bringup.run import EXIT_BAD_PARAMETER, EXIT_INTRUDER
+from elhs_core.paramfile import load_params_file
+from elhs_core.params import from_mapping
 
 # CylinderState flags
 SAFE_ACTIVE, CMD_INVALID, CMD_TIMEOUT, CMD_REFUSED = 64, 128, 256, 512
@@ -55,10 +57,13 @@ def _one_line_exit_2(env: dict[str, str], package: str, exe: str, *args: str) ->
 
 # -- 4. an impostor on `command` ---------------------------------------------------------
 
-REFUSAL_WITHIN_SAMPLES = 200
+REFUSAL_WITHIN_SAMPLES = 500
 """The plant refuses the topic within this many samples (ms) of the impostor's first
 message: the time discovery takes to match its writer on this 2-core machine under the
-suite's load (seen up to ~60)."""
+suite's load (seen: 0-135 samples after a publisher created 100 samples before its
+first message; 44-109 with none created before). No message of it can be used before
+the match (the guard reads the matched count first), so this bounds the report, not
+the safety."""
 
 
 @pytest.mark.parametrize("compose", ["none", "all"])
@@ -80,7 +85,7 @@ def test_impostor_on_command_never_drives_the_valve_and_the_run_fails(
             "--controller",
             "pid",
             "--duration",
-            "5",  # the impostor's 1200 states fit even if it joins 3 s late
+            "5",  # the impostor's 1500 states fit even if it joins 3 s late
             "--quiet",
             "--out",
             str(tmp_path),
@@ -99,7 +104,7 @@ def test_impostor_on_command_never_drives_the_valve_and_the_run_fails(
     sent = r["sent"]
     # its publisher was there from its first message to its last (it answers the states
     # it sees; on a loaded machine it may not see every one)
-    assert sent and sent[-1] - sent[0] >= 1000, "the impostor did not get to publish"
+    assert sent and sent[-1] - sent[0] >= 1400, "the impostor did not get to publish"
     # what the valve applied: the ground truth of every sample, from the bag
     (run_dir,) = [p for p in tmp_path.iterdir() if p.is_dir()]
     msgs = decode_bag(run_dir)
@@ -116,14 +121,18 @@ def test_impostor_on_command_never_drives_the_valve_and_the_run_fails(
     print(f"first refusal {refused_from - sent[0]} samples after the first foreign message")
     assert refused_from - sent[0] <= REFUSAL_WITHIN_SAMPLES, (refused_from, sent[0])
     during = [states[k] for k in range(refused_from, sent[-1]) if k in states]
-    assert len(during) >= 1000 - REFUSAL_WITHIN_SAMPLES
+    assert len(during) >= 1400 - REFUSAL_WITHIN_SAMPLES
     bad = [(m.seq, m.valve_command_v, m.flags) for m in during if m.valve_command_v != 0.0]
     assert not bad, (sent[0], sent[-1], bad[:20])
     bad = [
         (m.seq, m.flags) for m in during if not (m.flags & SAFE_ACTIVE and m.flags & CMD_REFUSED)
     ]
     assert not bad, bad[:20]
-    assert all(truth[m.seq] == 0.0 for m in during if m.seq in truth)
+    # the plant's input lags the valve side by the DAQ's I/O latency: the last command
+    # before the refusal (the controller's, < 4 V above) is still in that pipe
+    lag = from_mapping(load_params_file(run_dir / "params.yaml")).plant.io_latency_samples
+    late = [(m.seq, truth[m.seq]) for m in during[lag:] if truth.get(m.seq, 0.0) != 0.0]
+    assert not late, late[:20]
     # the plant named the intruder on /diagnostics, at ERROR level
     assert r["plant_max_level"] == ERROR, r["plant_error_messages"]
     assert any("/impostor" in m for m in r["plant_error_messages"]), r["plant_error_messages"]
