@@ -109,7 +109,8 @@ def test_impostor_on_command_never_drives_the_valve_and_the_run_fails(
     (run_dir,) = [p for p in tmp_path.iterdir() if p.is_dir()]
     msgs = decode_bag(run_dir)
     truth = {m.seq: m.valve_command_applied_v for m in msgs["/elhs/truth"]}
-    assert len(truth) >= 4900, len(truth)
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert len(truth) >= 4900, (len(truth), summary.get("missing_messages"), summary["timing"], out)
     assert 5.0 not in truth.values()
     assert all(abs(v) < 4.0 for v in truth.values()), max(truth.values(), key=abs)
     # and what the states say it applied: never 5 V; from the plant's first refusal,
@@ -144,7 +145,6 @@ def test_impostor_on_command_never_drives_the_valve_and_the_run_fails(
     # and the run does not end as if nothing happened: status 5 (foreign publisher),
     # said in one line and in the summary
     assert run.returncode == EXIT_INTRUDER, out
-    summary = json.loads((run_dir / "summary.json").read_text())
     # (its node may show as unnamed while discovery was naming it)
     foreign = summary["foreign_publishers"]
     assert list(foreign) == ["/elhs/command"] and "/impostor" in foreign["/elhs/command"]

@@ -64,9 +64,10 @@ def test_realtime_run(
     assert summary["missing_messages"] == 0
     assert summary["mode"] == "realtime"
     assert (run_dir / "metadata.yaml").exists()
-    # the default priority: the plant and control processes at SCHED_FIFO 20 where the
-    # user may (root here), the recorder at normal priority
-    rt = DEFAULT_RT_PRIORITY if fifo_permitted(DEFAULT_RT_PRIORITY) else 0
+    # the default priority: in the layout all, the critical process at SCHED_FIFO 20
+    # where the user may (root here), the recorder at normal priority; else all normal
+    permitted = fifo_permitted(DEFAULT_RT_PRIORITY)
+    rt = DEFAULT_RT_PRIORITY if permitted and summary["composed"] == "all" else 0
     assert summary["rt_priority"] == rt
     sched = {
         f.name: json.loads(f.read_text())["scheduler"] for f in (run_dir / "stats").glob("*.json")
@@ -77,9 +78,12 @@ def test_realtime_run(
 
 
 def test_rt_priority_default_and_range(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Lockstep: normal priority; real time: the default when permitted, else normal
-    with a note; an explicit value is taken as given, within 0-99."""
-    assert resolve_rt_priority(None, "lockstep") == (0, "")
+    """Lockstep, or a layout with a process per node: normal priority; real time in the
+    layout all: the default when permitted, else normal with a note; an explicit value
+    is taken as given, within 0-99."""
+    assert resolve_rt_priority(None, "lockstep", "none") == (0, "")
+    assert resolve_rt_priority(None, "realtime", "control") == (0, "")
+    assert resolve_rt_priority(20, "realtime", "none") == (20, "")
     assert resolve_rt_priority(0, "realtime") == (0, "")
     assert resolve_rt_priority(50, "realtime") == (50, "")
     with pytest.raises(ParameterError, match="--rt-priority"):

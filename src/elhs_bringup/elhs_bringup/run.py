@@ -154,8 +154,12 @@ def check_compose(compose: str, mode: str) -> None:
 
 
 DEFAULT_RT_PRIORITY = 20
-"""SCHED_FIFO priority of the plant and control processes of a real-time run unless
-``--rt-priority`` says otherwise (the recorder stays at normal priority)."""
+"""SCHED_FIFO priority of the critical-path process of a real-time run in the layout
+``all`` unless ``--rt-priority`` says otherwise (the recorder stays at normal
+priority). Not the default of the layouts with a process per node: there the plant,
+EDO and controller at FIFO took most of two cores and left the recorder, at normal
+priority, too little time: the likely cause of a test run with an extra process that
+recorded 3156 of 5000 truth messages)."""
 
 
 def fifo_permitted(priority: int) -> bool:
@@ -171,15 +175,16 @@ def fifo_permitted(priority: int) -> bool:
     return done.returncode == 0
 
 
-def resolve_rt_priority(requested: int | None, mode: str) -> tuple[int, str]:
+def resolve_rt_priority(requested: int | None, mode: str, compose: str = "all") -> tuple[int, str]:
     """The priority a run uses, and a note for the operator when the default could not
-    be had: ``requested`` None is the default (real time: DEFAULT_RT_PRIORITY if
-    permitted, else normal priority; lockstep: normal, nothing waits on the clock)."""
+    be had: ``requested`` None is the default (real time in the layout ``all``:
+    DEFAULT_RT_PRIORITY if permitted, else normal priority; lockstep or another
+    layout: normal)."""
     if requested is not None:
         if not 0 <= requested <= 99:
             raise ParameterError("--rt-priority", requested, "0 (normal priority) to 99")
         return requested, ""
-    if mode != "realtime":
+    if mode != "realtime" or compose != "all":
         return 0, ""
     if fifo_permitted(DEFAULT_RT_PRIORITY):
         return DEFAULT_RT_PRIORITY, ""
@@ -755,7 +760,8 @@ def make_parser() -> argparse.ArgumentParser:
         type=int,
         default=None,
         help="SCHED_FIFO priority (1-99) of plant and control nodes, 0: normal priority "
-        f"(default: {DEFAULT_RT_PRIORITY} in realtime when permitted, else 0)",
+        f"(default: {DEFAULT_RT_PRIORITY} in realtime with --compose all when permitted, "
+        "else 0)",
     )
     parser.add_argument("--out", default="runs", help="parent of the run folder")
     parser.add_argument("--quiet", action="store_true")
@@ -770,7 +776,7 @@ def run(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
     check_node_overrides(node_params)  # before anything starts: exit 2, no run folder
     compose = default_compose(args.mode) if args.compose is None else args.compose
     check_compose(compose, args.mode)
-    rt_priority, rt_note = resolve_rt_priority(args.rt_priority, args.mode)
+    rt_priority, rt_note = resolve_rt_priority(args.rt_priority, args.mode, compose)
     run_dir = Path(args.out) / run_folder_name(params.controller.name, params.trajectory.name)
     n = 1
     while run_dir.exists():  # two runs in the same second
