@@ -159,7 +159,7 @@ DEFAULT_RT_PRIORITY = 20
 priority). Not the default of the layouts with a process per node: there the plant,
 EDO and controller at FIFO took most of two cores and left the recorder, at normal
 priority, too little time: the likely cause of a test run with an extra process that
-recorded 3156 of 5000 truth messages)."""
+recorded 3156 of 5000 truth messages."""
 
 
 def fifo_permitted(priority: int) -> bool:
