@@ -57,13 +57,13 @@ def _one_line_exit_2(env: dict[str, str], package: str, exe: str, *args: str) ->
 
 # -- 4. an impostor on `command` ---------------------------------------------------------
 
-REFUSAL_WITHIN_SAMPLES = 500
+REFUSAL_WITHIN_SAMPLES = 1000
 """The plant refuses the topic within this many samples (ms) of the impostor's first
 message: the time discovery takes to match its writer on this 2-core machine under the
-suite's load (seen: 0-135 samples after a publisher created 100 samples before its
-first message; 44-109 with none created before). No message of it can be used before
-the match (the guard reads the matched count first), so this bounds the report, not
-the safety."""
+suite's load (seen: 0-161 samples after a publisher created 100 samples before its
+first message; 661 with a CPU hog beside the test). No message of it can be used
+before the match (the guard reads the matched count first), so this bounds the
+report, not the safety."""
 
 
 @pytest.mark.parametrize("compose", ["none", "all"])
@@ -85,7 +85,7 @@ def test_impostor_on_command_never_drives_the_valve_and_the_run_fails(
             "--controller",
             "pid",
             "--duration",
-            "5",  # the impostor's 1500 states fit even if it joins 3 s late
+            "6",  # the impostor's 2500 states fit even if it joins 3 s late
             "--quiet",
             "--out",
             str(tmp_path),
@@ -102,15 +102,16 @@ def test_impostor_on_command_never_drives_the_valve_and_the_run_fails(
     finally:
         kill_group(run)
     sent = r["sent"]
-    # its publisher was there from its first message to its last (it answers the states
-    # it sees; on a loaded machine it may not see every one)
-    assert sent and sent[-1] - sent[0] >= 1400, "the impostor did not get to publish"
+    # its publisher was there from its first message to its last, over 2 s at least (of
+    # its 2500 states: it answers the states it sees, and a loaded machine may make it
+    # miss some, the last ones of its window too)
+    assert sent and sent[-1] - sent[0] >= 2000, "the impostor did not get to publish"
     # what the valve applied: the ground truth of every sample, from the bag
     (run_dir,) = [p for p in tmp_path.iterdir() if p.is_dir()]
     msgs = decode_bag(run_dir)
     truth = {m.seq: m.valve_command_applied_v for m in msgs["/elhs/truth"]}
     summary = json.loads((run_dir / "summary.json").read_text())
-    assert len(truth) >= 4900, (len(truth), summary.get("missing_messages"), summary["timing"], out)
+    assert len(truth) >= 5900, (len(truth), summary.get("missing_messages"), summary["timing"], out)
     assert 5.0 not in truth.values()
     assert all(abs(v) < 4.0 for v in truth.values()), max(truth.values(), key=abs)
     # and what the states say it applied: never 5 V; from the plant's first refusal,
@@ -122,7 +123,7 @@ def test_impostor_on_command_never_drives_the_valve_and_the_run_fails(
     print(f"first refusal {refused_from - sent[0]} samples after the first foreign message")
     assert refused_from - sent[0] <= REFUSAL_WITHIN_SAMPLES, (refused_from, sent[0])
     during = [states[k] for k in range(refused_from, sent[-1]) if k in states]
-    assert len(during) >= 1400 - REFUSAL_WITHIN_SAMPLES
+    assert len(during) >= 2000 - REFUSAL_WITHIN_SAMPLES
     bad = [(m.seq, m.valve_command_v, m.flags) for m in during if m.valve_command_v != 0.0]
     assert not bad, (sent[0], sent[-1], bad[:20])
     bad = [
