@@ -102,24 +102,28 @@ def wait_matched(node: Node, endpoints: list[Any], timeout_s: float = 30.0) -> N
     raise SystemExit("peers not matched")
 
 
-def wait_sources_known(node: Node, target: str, timeout_s: float = 30.0) -> None:
-    """Waits until node ``target`` (FQN) reports on /diagnostics that every source it
-    trusts is named in its graph: before that, it answers this peer's data with the safe
-    command, as it would an unnamed (possibly foreign) publisher's."""
-    known: dict[str, str] = {}
+def wait_diagnostic(node: Node, targets: list[str], key: str, timeout_s: float = 30.0) -> None:
+    """Waits until each node of ``targets`` (FQN) reports ``key`` true on /diagnostics:
+    ``ready`` (as the orchestrator waits: inputs matched and sources named) or
+    ``sources known`` (every source it trusts named in its graph; before that it
+    answers this peer's data with the safe command, as an unnamed publisher's)."""
+    seen: dict[str, str] = {}
 
     def on_diag(msg: DiagnosticArray) -> None:
         for st in msg.status:
             for kv in st.values:
-                if kv.key == "sources known":
-                    known[st.name] = kv.value
+                if kv.key == key:
+                    seen[st.name] = kv.value
 
     sub = node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, QOS)
     try:
-        if not spin_until(lambda: known.get(target) == "true", timeout_s):
-            raise SystemExit(f"{target}: sources not known ({known})")
+        if not spin_until(lambda: all(seen.get(t) == "true" for t in targets), timeout_s):
+            raise SystemExit(f"{targets}: not {key} ({seen})")
     finally:
         node.destroy_subscription(sub)
+
+
+CONTROL_NODES = [f"{NAMESPACE}/edo", f"{NAMESPACE}/controller"]
 
 
 def state(seq: int, x: float = 0.0) -> CylinderState:
@@ -157,7 +161,7 @@ def nan_state(node: Node) -> dict[str, Any]:
     )
     est_sub = node.create_subscription(ObserverEstimate, "/elhs/estimate", lambda m: None, QOS)
     wait_matched(node, [pub, est_sub, *node.subscriptions])
-    wait_sources_known(node, f"{NAMESPACE}/controller")
+    wait_diagnostic(node, [f"{NAMESPACE}/controller"], "sources known")
     t_next = time.monotonic()
     sent_at: dict[int, float] = {}
     for seq in range(351):
@@ -289,7 +293,7 @@ def set_params(node: Node) -> dict[str, Any]:
     cmds: list[ValveCommand] = []
     csub = node.create_subscription(ValveCommand, "/elhs/command", cmds.append, QOS)
     wait_matched(node, [spub, epub, csub])
-    wait_sources_known(node, f"{NAMESPACE}/controller")
+    wait_diagnostic(node, [f"{NAMESPACE}/controller"], "sources known")
     for seq in range(20):
         publish_sample(spub, epub, seq, 0.002)
         spin_for(node, 0.002)
@@ -424,19 +428,6 @@ def future_command(node: Node) -> dict[str, Any]:
     return {"states": states, "applied": applied, "sent": sent}
 
 
-def wait_control_nodes_ready(node: Node, diags: dict[str, Any], timeout_s: float = 30.0) -> None:
-    """Waits, as the orchestrator does, until the real EDO and controller report
-    ``ready`` on /diagnostics: their inputs matched and this peer known by name (until
-    then their source guards do not trust it, and every state gets the safe command)."""
-    names = [f"{NAMESPACE}/edo", f"{NAMESPACE}/controller"]
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if all(diags.get(n, {}).get("values", {}).get("ready") == "true" for n in names):
-            return
-        spin_for(node, 0.05)
-    raise SystemExit(f"not ready: {diags}")
-
-
 def _lockstep_plant(
     node: Node, positions: dict[int, float], extra: dict[int, tuple[int, float]]
 ) -> dict[str, Any]:
@@ -466,7 +457,7 @@ def _lockstep_plant(
     )
     node.create_subscription(DiagnosticArray, "/diagnostics", _diag_values(diags), QOS)
     wait_matched(node, [pub, *list(node.subscriptions)[:3]])
-    wait_control_nodes_ready(node, diags)
+    wait_diagnostic(node, CONTROL_NODES, "ready")
     for k in sorted(positions):
         if k in extra:
             seq, x = extra[k]
@@ -524,7 +515,7 @@ def garbage_state(node: Node) -> dict[str, Any]:
     node.create_subscription(ObserverEstimate, "/elhs/estimate", lambda m: None, QOS)
     node.create_subscription(DiagnosticArray, "/diagnostics", _diag_values(diags), QOS)
     wait_matched(node, [pub, *list(node.subscriptions)[:2]])
-    wait_control_nodes_ready(node, diags)
+    wait_diagnostic(node, CONTROL_NODES, "ready")
     for k in range(20):
         if k == 10:
             for data in GARBAGE:
@@ -593,7 +584,7 @@ def safe_command(node: Node) -> dict[str, Any]:
         QOS,
     )
     wait_matched(node, [spub, epub, *node.subscriptions])
-    wait_sources_known(node, f"{NAMESPACE}/controller")
+    wait_diagnostic(node, [f"{NAMESPACE}/controller"], "sources known")
 
     def sample(seq: int) -> None:
         publish_sample(spub, epub, seq, 0.002)

@@ -173,12 +173,18 @@ DATASHARING_PROFILES = "config/fastdds_datasharing.xml"
 
 
 def run_pingpong(
-    duration: float, rt: int, layout: str, message: str, datasharing: bool = False
+    duration: float,
+    rt: int,
+    layout: str,
+    message: str,
+    datasharing: bool = False,
+    env: dict[str, str] | None = None,
 ) -> dict[str, Any]:
     """One ping-pong: ``layout`` ``processes`` (echo apart) or ``both`` (one process);
     ``datasharing``: the endpoints take their QoS from :data:`DATASHARING_PROFILES`
-    (rmw_fastrtps otherwise turns data sharing off)."""
-    env = dict(os.environ)
+    (rmw_fastrtps otherwise turns data sharing off); ``env``: of the processes (default
+    this one's)."""
+    env = dict(os.environ if env is None else env)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     if rt:
         env["ELHS_RT_PRIORITY"] = str(rt)
@@ -187,9 +193,9 @@ def run_pingpong(
         env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(workspace_root() / DATASHARING_PROFILES)
     mod = [sys.executable, "-m", "elhs_bringup.pingpong"]
     with tempfile.TemporaryDirectory() as tmp:
-        stats = Path(tmp) / "ping.json"
-        role = "ping" if layout == "processes" else "both"
+        stats = Path(tmp) / "stats" / "ping.json"
         args = ["--duration", str(duration), "--message", message]
+        role = "ping" if layout == "processes" else "both"
         echo = None
         if layout == "processes":
             echo = subprocess.Popen(
@@ -209,11 +215,9 @@ def run_pingpong(
                     echo.wait(timeout=10)
                 except subprocess.TimeoutExpired:
                     echo.kill()
-        if layout != "processes":  # two nodes in one process: a stats file per node
-            stats = stats.with_name("ping.pingpong_ping.json")
-        if ping.returncode != 0 or not stats.exists():
-            return {"error": f"ping exited {ping.returncode}"}
-        data = json.loads(stats.read_text())
+        data = node_stats(read_stats(Path(tmp)), "/pingpong_ping")
+    if ping.returncode != 0 or not data:
+        return {"error": f"ping exited {ping.returncode}"}
     rtt = data["rtt_us"]
     return {
         "layout": layout,
@@ -222,6 +226,7 @@ def run_pingpong(
         "rtt_us_p50": percentile(rtt, 50),
         "rtt_us_p99": percentile(rtt, 99),
         "rtt_us_max": max(rtt),
+        "pings": data["pings"],
         "lost": data["pings"] - len(rtt),
         "period_us_p99": percentile(data["periods_us"], 99),
         "datasharing_segments": data.get("datasharing_segments", 0),
@@ -230,7 +235,7 @@ def run_pingpong(
 
 def bench_pingpong(duration: float, rt: int) -> dict[str, Any]:
     """The floor (two processes, the suite's messages) under the historic keys, and the
-    three transports side by side under ``pingpong_variants``."""
+    transports side by side under ``pingpong_variants``."""
     variants = {
         name: run_pingpong(duration, rt, layout, message, datasharing)
         for name, layout, message, datasharing in PINGPONG_VARIANTS

@@ -97,8 +97,7 @@ class ElhsNode(Node):
         # real time: when each sample passed each point of the loop (monotonic s), in
         # the stats file as "trace" (elhs_lab.latency reads it: where late commands wait)
         self.tracing = self.mode == "realtime"
-        self._trace: dict[str, tuple[array[int], array[float]]] = {}
-        self._trace_full = False
+        self._trace: dict[str, tuple[Samples, Samples]] = {}
         self._series: list[Samples] = []
         self._diag_pub = self.create_publisher(
             DiagnosticArray, topics.DIAGNOSTICS, topics.diagnostics_qos()
@@ -196,16 +195,13 @@ class ElhsNode(Node):
         if self.tracing:
             trace = self._trace.get(event)
             if trace is None:
-                trace = self._trace[event] = (array("q"), array("d"))
-            if len(trace[0]) < TRACE_MAX_SAMPLES:
-                trace[0].append(seq)
-                trace[1].append(t_s)
-            else:
-                self._trace_full = True
+                trace = self._trace[event] = (self.samples("q"), self.samples())
+            trace[0].append(seq)
+            trace[1].append(t_s)
 
-    def samples(self) -> Samples:
-        """A timing series of this node for its stats file (bounded, see ``Samples``)."""
-        series = Samples()
+    def samples(self, typecode: str = "d") -> Samples:
+        """A series of this node for its stats file (bounded, see ``Samples``)."""
+        series = Samples(typecode)
         self._series.append(series)
         return series
 
@@ -213,6 +209,11 @@ class ElhsNode(Node):
         self.counters[name] = self.counters.get(name, 0) + n
 
     def ready(self) -> bool:
+        """Every required endpoint matched and every source's publisher known by name (so
+        no sample is refused as coming from a not-yet-named node once the run starts)."""
+        return self._matched() and self.sources_known()
+
+    def _matched(self) -> bool:
         """Every required publisher has a subscriber and every subscription a publisher."""
         for ep in self.required:
             if hasattr(ep, "get_subscription_count"):
@@ -220,9 +221,11 @@ class ElhsNode(Node):
                     return False
             elif ep.get_publisher_count() < 1:
                 return False
-        # and every source's publisher is known by name (so no sample is refused as
-        # coming from a not-yet-named node once the run starts)
-        return all(g.settled for g in self.source_guards)
+        return True
+
+    def sources_known(self) -> bool:
+        """Re-reads every source guard's graph; whether all their publishers are named."""
+        return all([g.settled for g in self.source_guards])  # each guard, no short cut
 
     # -- loop hooks -----------------------------------------------------------------
     def next_wake(self, now: float) -> float:
@@ -255,13 +258,15 @@ class ElhsNode(Node):
                 k: {"seq": seq.tolist(), "t_s": t.tolist()} for k, (seq, t) in self._trace.items()
             },
             # the trace and the timing series keep their first TRACE_MAX_SAMPLES only
-            "series_full": self._trace_full or any(x.full for x in self._series),
+            "series_full": any(x.full for x in self._series),
             "scheduler": _scheduler(),
         }
 
     # -- diagnostics ---------------------------------------------------------------
     def publish_diagnostics(self) -> None:
-        ready = self.ready()
+        # the graph once per guard: its foreign publishers below, and whether all are named
+        known = self.sources_known()
+        ready = self._matched() and known
         self._was_ready = ready
         status = DiagnosticStatus()
         status.level = self.level
@@ -277,7 +282,7 @@ class ElhsNode(Node):
         )
         values.update(self.counters)
         # every source's publisher named in the graph (until then its data is not used)
-        values["sources known"] = all(g.settled for g in self.source_guards)
+        values["sources known"] = known
         for guard in self.source_guards:
             if guard.foreign:
                 values[f"foreign publishers {guard.topic}"] = ",".join(sorted(guard.foreign))
@@ -297,11 +302,12 @@ class ElhsNode(Node):
 
 
 class Samples:
-    """A timing series of a run (us): at most ``TRACE_MAX_SAMPLES`` values, the first
-    ones, 8 bytes each, so a long run's memory and stats file stay bounded."""
+    """A series of a run (timings in us, trace seqs and times): at most
+    ``TRACE_MAX_SAMPLES`` values, the first ones, 8 bytes each (``typecode`` ``d`` for
+    floats, ``q`` for integers), so a long run's memory and stats file stay bounded."""
 
-    def __init__(self) -> None:
-        self.values = array("d")
+    def __init__(self, typecode: str = "d") -> None:
+        self.values: array[Any] = array(typecode)
 
     @property
     def full(self) -> bool:
@@ -311,7 +317,7 @@ class Samples:
         if len(self.values) < TRACE_MAX_SAMPLES:
             self.values.append(value)
 
-    def tolist(self) -> list[float]:
+    def tolist(self) -> list[Any]:
         return self.values.tolist()
 
 
