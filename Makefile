@@ -87,10 +87,15 @@ lint: $(VENV_STAMP)
 		src/elhs_controller/elhs_controller src/elhs_plant_sim/elhs_plant_sim \
 		src/elhs_daq_bridge/elhs_daq_bridge
 
+# Two passes: the tests whose subject is not timing on both cores (xdist, a ROS domain
+# per worker), then the real-time ones alone, one at a time, on a machine left to them.
+TEST_WORKERS ?= 2
 test: $(SETUP_STAMP)
 	@$(MAKE) --no-print-directory lint
-	@echo "==> test: pytest tests"
-	$(WITH_ENV) python -m pytest tests -q
+	@echo "==> test: pytest tests, all but the real-time tests, $(TEST_WORKERS) workers"
+	$(WITH_ENV) python -m pytest tests -q -m "not realtime" -n $(TEST_WORKERS) --dist loadgroup
+	@echo "==> test: pytest tests, the real-time tests, one at a time"
+	$(WITH_ENV) python -m pytest tests -q -m realtime -p no:xdist
 
 bench: $(SETUP_STAMP)
 	@echo "==> bench: the core -> results/bench.json"

@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from domains import PURPOSE_FUNCTION, PURPOSE_MODULE, domain_for
 
 ROOT = Path(__file__).resolve().parents[1]
 for pkg in (
@@ -38,26 +39,12 @@ def _ros_env(domain: int) -> dict[str, str]:
 
 @pytest.fixture
 def ros_child_env() -> dict[str, str]:
-    """Environment for ROS child processes: this host only, a domain of their own.
-
-    The domain ID is derived from the pid so that parallel runs (two checkouts, a
-    developer and CI) do not see each other; it avoids the ID of the calling
-    shell, where a development session may be running. 10..100 keeps Fast DDS's
-    ports below the Linux ephemeral range.
-    """
-    taken = os.environ.get("ROS_DOMAIN_ID")
-    domain = 10 + os.getpid() % 91
-    if str(domain) == taken:
-        domain = 10 + (domain - 9) % 91
-    return _ros_env(domain)
+    """Environment for ROS child processes: this host only, a domain of their own
+    (``domains.domain_for``)."""
+    return _ros_env(domain_for(PURPOSE_FUNCTION))
 
 
 @pytest.fixture(scope="module")
 def ros_module_env() -> dict[str, str]:
-    """As ``ros_child_env``, for a module-scoped run: a domain of its own, offset so it
-    differs from the function-scoped one of the same pytest process."""
-    taken = {os.environ.get("ROS_DOMAIN_ID"), str(10 + os.getpid() % 91)}
-    domain = 10 + (os.getpid() + 45) % 91
-    while str(domain) in taken:
-        domain = 10 + (domain - 9) % 91
-    return _ros_env(domain)
+    """As ``ros_child_env``, for a module-scoped run: a domain of its own."""
+    return _ros_env(domain_for(PURPOSE_MODULE))

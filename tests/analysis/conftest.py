@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+from domains import PURPOSE_BAGS, domain_for
 
 ROOT = Path(__file__).resolve().parents[2]
 RUN_TIMEOUT_S = 180.0
@@ -22,19 +23,12 @@ class Bags:
     env: dict[str, str]
 
 
-def ros_env(offset: int) -> dict[str, str]:
-    """A ROS child environment on this host only, with a domain of its own."""
+def ros_env(purpose: int) -> dict[str, str]:
+    """A ROS child environment on this host only, with a domain of its own
+    (``domains.domain_for``: ``PURPOSE_BAGS`` or ``PURPOSE_PLAY``)."""
     env = dict(os.environ)
-    taken = {
-        env.get("ROS_DOMAIN_ID"),
-        str(10 + os.getpid() % 91),
-        str(10 + (os.getpid() + 45) % 91),
-    }
-    domain = 10 + (os.getpid() + offset) % 91
-    while str(domain) in taken:
-        domain = 10 + (domain - 9) % 91
     env.update(
-        ROS_DOMAIN_ID=str(domain),
+        ROS_DOMAIN_ID=str(domain_for(purpose)),
         ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
         RMW_IMPLEMENTATION="rmw_fastrtps_cpp",
         PYTHONUNBUFFERED="1",
@@ -59,7 +53,7 @@ def record(env: dict[str, str], out: Path, *args: str) -> Path:
 
 @pytest.fixture(scope="session")
 def bags(tmp_path_factory: pytest.TempPathFactory) -> Bags:
-    env = ros_env(23)
+    env = ros_env(PURPOSE_BAGS)
     out = tmp_path_factory.mktemp("runs")
     pid = record(env, out, "--controller", "pid", "--trajectory", "sine", "--duration", "1.5")
     # 10 mm steps in mid-stroke: the rod stays off its end stops (where the offline

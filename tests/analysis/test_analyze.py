@@ -235,6 +235,7 @@ def test_bench_bag_without_truth_with_bridge_status(bags: Bags, tmp_path: Path) 
     assert runs[0]["topics"]["/elhs/bridge_status"]["messages"] == 5
 
 
+@pytest.mark.realtime
 def test_real_time_composed_run_has_its_loop_clock_and_trace(bags: Bags, tmp_path: Path) -> None:
     """A real-time run in the default layout (plant, EDO, controller in one process: the
     stats files are <program>.<node>.json): the plant's clock and the trace of where the

@@ -12,16 +12,20 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 from conftest import Bags, ros_env
+from domains import PURPOSE_PLAY
 
 from elhs_lab.bagtable import read_raw
+
+pytestmark = pytest.mark.realtime  # timing is part of what is tested: run alone
 
 ECHO = Path(__file__).with_name("echo_child.py")
 TOPICS = {"/elhs/state": "CylinderState", "/elhs/command": "ValveCommand"}
 
 
 def test_replay_is_byte_for_byte_in_order_at_the_recorded_rate(bags: Bags, tmp_path: Path) -> None:
-    env = ros_env(67)
+    env = ros_env(PURPOSE_PLAY)
     got_file = tmp_path / "echo.pkl"
     specs = [f"{t.replace('/elhs', '/replay')}:elhs_msgs/msg/{k}" for t, k in TOPICS.items()]
     echo = subprocess.Popen(

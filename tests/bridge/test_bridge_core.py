@@ -21,6 +21,8 @@ from elhs_daq_bridge.bridge_core import ARMED, DISARMED, FAULT, BridgeCore, Fram
 from elhs_daq_bridge.emulator import Emulator, Faults
 from elhs_daq_bridge.frames import SENSORS_A, SENSORS_B, SETPOINT, Calibration, Codec
 
+pytestmark = pytest.mark.realtime  # timing is part of what is tested: run alone
+
 CHANNELS = iter(range(10_000))
 
 

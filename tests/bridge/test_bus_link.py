@@ -13,9 +13,12 @@ import time
 from collections.abc import Callable
 
 import can
+import pytest
 
 from elhs_daq_bridge.bus_link import BusLink
 from elhs_daq_bridge.udp_bus import LoopbackUdpBus
+
+pytestmark = pytest.mark.realtime  # timing is part of what is tested: run alone
 
 
 def _free() -> int:

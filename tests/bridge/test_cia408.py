@@ -37,6 +37,8 @@ from elhs_daq_bridge.cia408 import (
     volts_to_counts,
 )
 
+pytestmark = pytest.mark.realtime  # timing is part of what is tested: run alone
+
 CHANNELS = iter(range(10_000))
 VALVE = cia408.VALVE_NODE_ID
 

@@ -9,6 +9,8 @@ import pytest
 
 from elhs_daq_bridge.udp_bus import LoopbackUdpBus, parse_channel
 
+pytestmark = pytest.mark.realtime  # timing is part of what is tested: run alone
+
 
 def _free() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:

@@ -188,7 +188,23 @@ def nan_state(node: Node) -> dict[str, Any]:
         "stale_status_flags": stale_status[0].flags if stale_status else None,
         "commands": len(got),
         "good_before_nan": sum(1 for _, m in got if m.state_seq < 300 and not m.flags & 4),
+        "answer_delay_p99_s": _p99(_first_answers(got, sent_at, 300)),
     }
+
+
+def _first_answers(
+    got: list[tuple[float, ValveCommand]], sent_at: dict[int, float], below: int
+) -> list[float]:
+    """State sent -> first command for it received, s, for the states below ``below``."""
+    first: dict[int, float] = {}
+    for t, m in got:
+        if m.state_seq < below and m.state_seq in sent_at:
+            first.setdefault(m.state_seq, t - sent_at[m.state_seq])
+    return list(first.values())
+
+
+def _p99(values: list[float]) -> float | None:
+    return sorted(values)[int(0.99 * (len(values) - 1))] if values else None
 
 
 def plant_commands(node: Node) -> dict[str, Any]:

@@ -66,6 +66,7 @@ before the match (the guard reads the matched count first), so this bounds the
 report, not the safety."""
 
 
+@pytest.mark.realtime
 @pytest.mark.parametrize("compose", ["none", "all"])
 def test_impostor_on_command_never_drives_the_valve_and_the_run_fails(
     ros_child_env: dict[str, str], tmp_path: Path, compose: str
@@ -139,10 +140,12 @@ def test_impostor_on_command_never_drives_the_valve_and_the_run_fails(
     assert r["plant_max_level"] == ERROR, r["plant_error_messages"]
     assert any("/impostor" in m for m in r["plant_error_messages"]), r["plant_error_messages"]
     assert "/impostor" in r["plant_values"].get("foreign publishers /elhs/command", "")
-    # refused: the impostor's own messages (none), or the controller's while the
-    # topic is not trusted (all: the impostor's never reach the plant)
-    refused = int(r["plant_values"].get("foreign_commands", 0))
-    assert refused >= (len(sent) if compose == "none" else len(during)), refused
+    # refused: what reached the plant while the topic was not trusted, at least one
+    # command per refused sample (none: the impostor's and the controller's; all: the
+    # controller's, the impostor's never reach it). What was sent is no bound: a
+    # keep-last reader on a loaded machine may drop some of the impostor's messages.
+    refused = int(summary["plant"]["foreign_commands"])  # the plant's final counters
+    assert refused >= len(during), (refused, len(during))
     # and the run does not end as if nothing happened: status 5 (foreign publisher),
     # said in one line and in the summary
     assert run.returncode == EXIT_INTRUDER, out

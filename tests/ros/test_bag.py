@@ -126,6 +126,7 @@ def test_recover_a_bag_cut_short(run: tuple[Path, dict[str, Any]], tmp_path: Pat
         assert got == reader.message_count
 
 
+@pytest.mark.realtime
 def test_kill_9_recorder_loses_at_most_half_a_second(
     ros_child_env: dict[str, str], tmp_path: Path
 ) -> None:

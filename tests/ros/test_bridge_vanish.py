@@ -9,7 +9,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
 from suite_util import run_child
+
+pytestmark = pytest.mark.realtime  # timing is part of what is tested: run alone
 
 CHILD = Path(__file__).with_name("bridge_vanish_child.py")
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 from suite_util import decode_bag, run_suite
 
 from elhs_core.paramfile import load_params_file
@@ -54,6 +55,7 @@ def test_lockstep_over_can_tracks_as_the_core_does(
     assert rms_can <= 1e-3, f"commands differ from the core's by {rms_can:.3g} V RMS"
 
 
+@pytest.mark.realtime
 def test_realtime_run_over_can_records_a_complete_bag(
     ros_child_env: dict[str, str], tmp_path: Path
 ) -> None:

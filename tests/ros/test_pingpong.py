@@ -9,6 +9,8 @@ import pytest
 
 from elhs_bringup.bench import run_pingpong
 
+pytestmark = pytest.mark.realtime  # timing is part of what is tested: run alone
+
 MOST_ANSWERED = 900
 """Pings answered of 1000: the echo reads with the suite's control QoS (keep last 10,
 the newest wins), so a stall of a process on this shared machine drops a few (a fresh

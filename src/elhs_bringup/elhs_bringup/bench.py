@@ -4,9 +4,14 @@
 file (other keys are kept). In one run:
 
 1. 30 s of ``gismc_ppc`` on eq. 37 in real time, the configuration ``make run
-   MODE=realtime`` uses: the critical path (plant, EDO, controller) composed in one
-   process with direct hand-over (``--compose all``), the recorder in another; the
-   critical process at SCHED_FIFO priority ``--rt-priority`` (default 20; 0 for none). Keys:
+   MODE=realtime`` uses (``--clean-runs``, default 10, such runs in all:
+   ``realtime_30s_runs_clean`` of ``realtime_30s_runs`` exited 0,
+   ``realtime_30s_stalls`` and ``realtime_30s_longest_stall_ms`` of the loop with
+   ``realtime_30s_stall_causes`` (:mod:`elhs_lab.stalls`),
+   ``realtime_30s_host_steal_s``; the keys below are the first run's): the critical
+   path (plant, EDO, controller) composed in one process with direct hand-over
+   (``--compose all``), the recorder in another; the critical process at SCHED_FIFO
+   priority ``--rt-priority`` (default 20; 0 for none). Keys:
    ``loop_rate_hz`` (samples per wall second), ``loop_period_us_p99``,
    ``state_to_command_latency_us_p50/_p99/_max`` (plant publishes state k -> plant
    receives command k, one monotonic clock), ``fresh_command_ratio`` (steps whose
@@ -114,13 +119,71 @@ def suite_keys(s: dict[str, Any]) -> dict[str, Any]:
         "exit_status": s.get("exit_status"),
         "exit_reasons": s.get("exit_reasons"),
         "trace": s.get("trace"),
+        "stalls": (s.get("host") or {}).get("stall_count"),
+        "longest_stall_ms": (s.get("host") or {}).get("longest_stall_ms"),
+        "host_steal_s": (s.get("host") or {}).get("steal_s"),
     }
+
+
+def bench_clean_runs(
+    out: Path, runs: int, duration: float, rt: int, controller: str, first: dict[str, Any]
+) -> dict[str, Any]:
+    """``runs`` real-time runs of ``make run MODE=realtime`` (the default layout),
+    ``first`` (a summary's suite keys) among them: how many exit 0, the loop's stalls
+    and their causes, the host's steal."""
+    rows = [first]
+    for i in range(1, runs):
+        print(f"bench: real-time run {i + 1} of {runs}, {duration:g} s", flush=True)
+        s = _run(out, "realtime", duration, None, rt, controller)
+        rows.append({**suite_keys(s), "stall_causes": _causes(s)})
+    return {
+        "realtime_30s_runs": len(rows),
+        "realtime_30s_runs_clean": sum(1 for r in rows if r.get("exit_status") == 0),
+        "realtime_30s_stalls": sum(int(r.get("stalls") or 0) for r in rows),
+        "realtime_30s_longest_stall_ms": max(
+            (float(r.get("longest_stall_ms") or 0.0) for r in rows), default=0.0
+        ),
+        "realtime_30s_stall_causes": _merge_causes(r.get("stall_causes") or {} for r in rows),
+        "realtime_30s_host_steal_s": round(sum(float(r.get("host_steal_s") or 0) for r in rows), 3),
+        "realtime_30s_runs_detail": [
+            {
+                k: r.get(k)
+                for k in (
+                    "exit_status",
+                    "exit_reasons",
+                    "stalls",
+                    "longest_stall_ms",
+                    "stall_causes",
+                    "host_steal_s",
+                    "loop_period_us_p99",
+                    "rmse_mm",
+                )
+            }
+            for r in rows
+        ],
+    }
+
+
+def _causes(s: dict[str, Any]) -> dict[str, int]:
+    out: dict[str, int] = {}
+    for st in (s.get("host") or {}).get("stalls", []):
+        out[st["cause"]] = out.get(st["cause"], 0) + 1
+    return out
+
+
+def _merge_causes(parts: Any) -> dict[str, int]:
+    out: dict[str, int] = {}
+    for part in parts:
+        for k, n in part.items():
+            out[k] = out.get(k, 0) + int(n)
+    return out
 
 
 def bench_suite(
     out: Path, duration: float, compose: str | None, rt: int, controller: str
 ) -> dict[str, Any]:
-    return suite_keys(_run(out, "realtime", duration, compose, rt, controller))
+    s = _run(out, "realtime", duration, compose, rt, controller)
+    return {**suite_keys(s), "stall_causes": _causes(s)}
 
 
 def bench_can(
@@ -259,6 +322,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=30.0, help="real-time run (s)")
     parser.add_argument("--rt-priority", type=int, default=20)
     parser.add_argument("--variants", action="store_true")
+    parser.add_argument(
+        "--clean-runs", type=int, default=10, help="real-time runs counted for exit 0 (>= 1)"
+    )
     parser.add_argument("--runs", default="runs/bench", help="where the bench runs go")
     parser.add_argument("--markdown", type=Path, help="also write the results page here")
     args = parser.parse_args(argv)
@@ -269,6 +335,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     started = time.monotonic()
     print(f"bench: {controller}, {args.duration:g} s real time -> {runs}/", flush=True)
     result: dict[str, Any] = bench_suite(runs, args.duration, compose, args.rt_priority, controller)
+    result.update(
+        bench_clean_runs(
+            runs, args.clean_runs, args.duration, args.rt_priority, controller, dict(result)
+        )
+    )
     print("bench: 10 s real time vs lockstep", flush=True)
     rt10 = _run(runs, "realtime", 10.0, compose, args.rt_priority, controller)
     ls10 = _run(runs, "lockstep", 10.0, compose, 0, controller)

@@ -37,7 +37,11 @@ Exit status (the reason is printed in one line, ``run: FAILED (<status>): ...``)
   commands), or the controller answered invalid or stale states with it;
 * 5: a foreign publisher was on ``command`` or ``state`` (an intruder).
 
-When several hold, the highest number wins; all reasons are printed.
+When several hold, the highest number wins; all reasons are printed. A stall of the
+real-time loop longer than the command timeout is status 4 when the suite caused it
+(its loop thread ran, slept or waited for the CPU: :mod:`elhs_lab.stalls`), and a note,
+not a failure, when the host did (steal time: the hypervisor did not run the PC); the
+simulated cylinder pauses over either.
 """
 
 from __future__ import annotations
@@ -68,6 +72,7 @@ from elhs_core.params import (
 )
 from elhs_core.trajectories import TRAJECTORY_NAMES
 from elhs_lab.revision import git_revision
+from elhs_lab.stalls import HostSampler, StallCause, host_report, stalls_of
 
 __all__ = ["Suite", "main", "workspace_root"]
 
@@ -315,6 +320,9 @@ class Suite:
         self.t_done = 0.0
         self._cpu0: dict[str, float] = {}
         self._cpu1: dict[str, float] = {}
+        # real time: the host's steal and the loop thread's scheduling, sampled apart
+        # from the loop (elhs_lab.stalls names each stall's cause from them)
+        self.host = HostSampler() if mode == "realtime" else None
 
     # -- processes ----------------------------------------------------------------------
     def programs(self) -> list[str]:
@@ -501,6 +509,9 @@ class Suite:
     def start_plant(self) -> None:
         assert self.monitor is not None
         self._cpu0 = self.cpu_seconds()
+        if self.host is not None:
+            self.host.watch(self.procs[self.program_of(self.plant_node)].pid)
+            self.host.start()
         self.t_started = time.monotonic()
         if self.over_can:  # publish samples, then arm as an operator would
             self.monitor.trigger("daq_bridge/start")
@@ -552,9 +563,29 @@ class Suite:
             if self.monitor.value(self.plant_node, "done") == "true":
                 self.t_done = time.monotonic()
                 self._cpu1 = self.cpu_seconds()
+                self.stop_host_sampler()
                 return
             self.check_alive()
         raise RuntimeError(f"the plant did not finish within {timeout_s:.0f} s")
+
+    def stop_host_sampler(self) -> None:
+        """Stop sampling the host; its samples go to ``<run>/host_samples.json``."""
+        if self.host is None or not self.host.running:
+            return
+        self.host.stop()
+        path = self.run_dir / "host_samples.json"
+        path.write_text(json.dumps(self.host.to_json()) + "\n")
+
+    def host_report(self) -> dict[str, Any]:
+        """The run's host steal and its stalls with their causes ({} in lockstep)."""
+        path = self.run_dir / "host_samples.json"
+        plant_stats = self.stats_path(self.plant_node)
+        if self.host is None or not path.exists() or not plant_stats.exists():
+            return {}
+        samples = json.loads(path.read_text())
+        loop_pid = self.procs[self.program_of(self.plant_node)].pid
+        plant = json.loads(plant_stats.read_text())
+        return host_report(stalls_of(plant), samples, loop_pid, plant.get("command_timeout_s"))
 
     def kill(self, prog: str, sig: int = signal.SIGKILL) -> None:
         proc = self.procs[prog]
@@ -634,6 +665,10 @@ def timing_stats(plant_stats: Path) -> dict[str, Any]:
     wall = float(s.get("wall_time_s") or 0.0)
     if wall > 0 and steps:
         out["loop_rate_hz"] = steps / wall
+        paused = float(s.get("paused_s") or 0.0)  # the stalls the simulator paused over
+        if paused:
+            out["paused_s"] = paused
+            out["loop_rate_running_hz"] = steps / (wall - paused) if wall > paused else None
     if steps:
         out["fresh_command_ratio"] = int(c.get("fresh_command_steps", 0)) / steps
         out["stale_command_steps"] = int(c.get("stale_command_steps", 0))
@@ -724,7 +759,46 @@ def exit_reasons(summary: dict[str, Any], mode: str) -> list[tuple[int, str]]:
     said = [f"{n} {what}" for what, n in events.items() if n > 0]
     if said:
         out.append((EXIT_SAFETY, "safety events: " + ", ".join(said)))
+    own = [st for st in suite_stalls(summary) if st["beyond_timeout"]]
+    if own:
+        longest = max(own, key=lambda st: st["duration_ms"])
+        out.append(
+            (
+                EXIT_SAFETY,
+                f"the suite stalled the loop {len(own)} time(s) for longer than the command "
+                f"timeout (a DAQ would have applied its safe command): the longest "
+                f"{longest['duration_ms']:.0f} ms at sample {longest['at_seq']}, "
+                f"{longest['cause']}",
+            )
+        )
     return out
+
+
+def suite_stalls(summary: dict[str, Any]) -> list[dict[str, Any]]:
+    """The stalls of the loop that the host's steal does not explain."""
+    stalls = (summary.get("host") or {}).get("stalls", [])
+    return [st for st in stalls if st["cause"] != StallCause.HOST.value]
+
+
+def host_notes(summary: dict[str, Any]) -> list[str]:
+    """The host's stalls longer than the command timeout (a DAQ on a rig would have
+    applied its safe command), for the operator: not an exit reason."""
+    host = summary.get("host") or {}
+    stalls = [
+        st
+        for st in host.get("stalls", [])
+        if st["cause"] == StallCause.HOST.value and st["beyond_timeout"]
+    ]
+    if not stalls:
+        return []
+    longest = max(stalls, key=lambda st: st["duration_ms"])
+    return [
+        f"the host stalled the loop {len(stalls)} time(s) (steal time: the hypervisor did not "
+        f"run this PC, not a fault of the suite), the longest {longest['duration_ms']:.0f} ms "
+        f"with {longest['steal_ms']:.0f} ms of steal at sample {longest['at_seq']}; the "
+        f"simulated cylinder paused with it; host steal over the run "
+        f"{1e3 * host['steal_s']:.0f} ms"
+    ]
 
 
 def make_parser() -> argparse.ArgumentParser:
@@ -817,6 +891,7 @@ def run(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
     except RuntimeError as exc:
         error = str(exc)
     finally:
+        suite.stop_host_sampler()
         try:
             suite.stop()
         except KeyboardInterrupt:
@@ -830,6 +905,7 @@ def run(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
         "rt_priority": rt_priority,
         "cpu_percent": suite.cpu_percent() if suite.t_done else {},
         "timing": timing_stats(suite.stats_path(suite.plant_node)),
+        "host": suite.host_report(),
         "plant_kind": args.plant,
     }
     summary = summarize(run_dir, extra)
@@ -837,9 +913,12 @@ def run(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
     status = max((code for code, _ in reasons), default=EXIT_OK)
     summary["exit_status"] = status
     summary["exit_reasons"] = [why for _, why in reasons]
+    summary["notes"] = host_notes(summary)
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
     if not args.quiet:
         print(format_summary(summary))
+    for note in summary["notes"]:
+        print(f"run: note: {note}", flush=True)
     if reasons:
         print(f"run: FAILED ({status}): " + "; ".join(why for _, why in reasons), file=sys.stderr)
     return status, summary

@@ -77,6 +77,16 @@ SUITE_ROWS: list[Row] = [
      "", _num(2)),
 ]  # fmt: skip
 
+CLEAN_ROWS: list[Row] = [
+    ("realtime_30s_runs", "real-time runs of the default layout (`make run MODE=realtime`)",
+     "", str),
+    ("realtime_30s_runs_clean", "of them, exit 0", "", str),
+    ("realtime_30s_stalls", "stalls of the loop (a tick 5 ms or more late), all runs", "", str),
+    ("realtime_30s_longest_stall_ms", "the longest stall", "ms", _num(1)),
+    ("realtime_30s_stall_causes", "stalls by cause (`elhs_lab.stalls`)", "", str),
+    ("realtime_30s_host_steal_s", "host steal time over the runs (all CPUs)", "s", _num(3)),
+]  # fmt: skip
+
 CAN_ROWS: list[Row] = [
     ("can_loop_rate_hz", "samples per wall second", "Hz", RATE),
     ("can_fresh_command_ratio", "valve frames computed from the latest sample", "", RATIO),
@@ -169,6 +179,29 @@ def render(results: Mapping[str, Any]) -> str:
         lines += [f"Configuration: {_context(cfg)}.", ""]
     suite = _table(results, SUITE_ROWS)
     lines += suite or ["Not measured yet: run `make bench`."]
+    clean = _table(results, CLEAN_ROWS)
+    if clean:
+        lines += [
+            "",
+            "Repeated runs (the first is the run above). A stall's cause: `host`, the"
+            " hypervisor's steal time covered it; `busy`, the loop thread ran; `blocked`,"
+            " it slept; `preempted`, it waited for the CPU.",
+            "",
+            *clean,
+        ]
+        detail = results.get("realtime_30s_runs_detail")
+        if isinstance(detail, Sequence) and detail:
+            lines += ["", "| run | exit | stalls | longest (ms) | causes | steal (s) |"]
+            lines += ["|---|---|---|---|---|---|"]
+            for i, r in enumerate(detail, 1):
+                causes = ", ".join(
+                    f"{k} {n}" for k, n in sorted((r.get("stall_causes") or {}).items())
+                )
+                lines.append(
+                    f"| {i} | {r.get('exit_status')} | {r.get('stalls')} | "
+                    f"{_num(1)(r.get('longest_stall_ms') or 0.0)} | {causes or '-'} | "
+                    f"{_num(3)(r.get('host_steal_s') or 0.0)} |"
+                )
     can = _table(results, CAN_ROWS)
     if can:
         lines += [

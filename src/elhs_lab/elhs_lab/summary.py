@@ -222,6 +222,17 @@ def format_summary(s: dict[str, Any]) -> str:
             f"  late commands        {tr['late_commands']} of {tr['samples']}; most made late "
             f"by {worst.replace('_', ' ')} ({100 * share[worst]:.0f} %)"
         )
+    host = s.get("host") or {}
+    if host:
+        line = f"  host steal           {1e3 * host['steal_s']:.0f} ms over the run"
+        if host.get("stall_count"):
+            longest = max(host["stalls"], key=lambda st: st["duration_ms"])
+            line += (
+                f"; {host['stall_count']} stall(s) of the loop, the longest "
+                f"{longest['duration_ms']:.0f} ms ({longest['cause']}, "
+                f"{longest['steal_ms']:.0f} ms steal)"
+            )
+        lines.append(line)
     if s.get("cpu_percent"):
         lines.append(
             "  CPU                  "

@@ -16,7 +16,12 @@ absolute schedule; each tick steps with the latest command (zero-order hold) and
 publishes the new sample (its ground truth goes out once the command for it has
 arrived, off the state -> command path). Ticks whose command was not computed from
 the previous sample are counted (``stale_command_steps``). A command older than
-``plant_sim.command_timeout_s``, or none, gives the safe command.
+``plant_sim.command_timeout_s``, or none, gives the safe command. A tick
+``STALL_MIN_S`` or more after the previous one is a stall of the loop (the host's or
+the process's): the
+simulated cylinder pauses with it (the schedule resumes from the late tick, no
+catch-up) and the held command does not age over the stall, which is recorded
+(``stalls`` in the stats file; ``elhs_lab.stalls`` names its cause).
 
 The valve side's rules are :class:`elhs_core.valve_side.ValveSide`'s, the same the
 CAN bridge and its emulator use: a command that is NaN, Inf or beyond
@@ -55,7 +60,14 @@ from elhs_ros import topics
 from elhs_ros.convert import fill_state, fill_truth, set_stamp
 from elhs_ros.node import OK, WARN, ElhsNode, spin_nodes
 
-__all__ = ["PlantSimNode", "main"]
+__all__ = ["STALL_MIN_S", "PlantSimNode", "main"]
+
+STALL_MIN_S = 0.005
+"""Real time: a tick this long or longer after the previous one is a stall of the loop
+(5 periods at 1 kHz, beyond the ticks' jitter: period p99 under 2 ms here). A loop
+that falls behind by less at each tick is overloaded, not stalled: it catches up, and
+resynchronises when 100 ms behind (``resyncs``)."""
+MAX_STALLS = 10_000
 
 
 class PlantSimNode(ElhsNode):
@@ -112,6 +124,12 @@ class PlantSimNode(ElhsNode):
         self.latencies_us = self.samples()  # every command of a published sample
         self._sent_at: dict[int, float] = {}  # real time: publication time per seq
         self.periods_us = self.samples()
+        # real time: ticks STALL_MIN_S or more after the previous one (start, end, seq,
+        # 1 if the late tick timed the command out, the CPU time this thread ran in
+        # between); elhs_lab.stalls names their cause
+        self.stalls: list[tuple[float, float, int, int, float]] = []
+        self._last_cpu = 0.0
+        self._paused_s = 0.0  # real time: the stalls the simulator's clock skipped
         self.t_start = 0.0
         self.t_end = 0.0
         self.health = "waiting for start"
@@ -134,6 +152,7 @@ class PlantSimNode(ElhsNode):
         self.t_start = now
         self._next_tick = now + self.dt_s
         self._last_tick = now
+        self._last_cpu = time.thread_time()
         self._publish_sample(now)
         self.publish_diagnostics()
 
@@ -196,7 +215,7 @@ class PlantSimNode(ElhsNode):
             self.count("commands_outside_run")
             return
         seq = msg.state_seq
-        taken = self.valve.offer(msg.voltage_v, seq, now, authorised=trusted)
+        taken = self.valve.offer(msg.voltage_v, seq, now - self._paused_s, authorised=trusted)
         self._had_command = self._had_command or taken
         if self.lockstep:
             if not trusted and seq == self.k:  # answer the sample, safely
@@ -212,10 +231,20 @@ class PlantSimNode(ElhsNode):
         if taken and seq == self.k:
             self._flush_truth()
 
-    def _tick(self, now: float) -> None:
-        """Real time: one period elapsed; step with the latest command (ZOH)."""
-        self.periods_us.append((now - self._last_tick) * 1e6)
+    def _tick(self, now: float, stalled_s: float = 0.0) -> None:
+        """Real time: one period elapsed; step with the latest command (ZOH).
+
+        ``stalled_s`` > 0: the loop stalled that much beyond one period: the
+        simulated cylinder paused with it, so the simulator's clock, on which the held
+        command ages, skips the stall (``_paused_s``)."""
+        period = now - self._last_tick
+        self.periods_us.append(period * 1e6)
+        last = self._last_tick
         self._last_tick = now
+        cpu = time.thread_time()  # this thread's CPU time: what it ran over a stall
+        ran = cpu - self._last_cpu
+        self._last_cpu = cpu
+        self._paused_s += stalled_s
         if self._intruded():
             applied = self.valve.safe_step(FLAG_COMMAND_REFUSED)
         elif self.valve.held_seq() is None and not self._had_command:
@@ -223,7 +252,10 @@ class PlantSimNode(ElhsNode):
             applied = self.valve.safe_step(FLAG_COMMAND_TIMEOUT)
             self.count("startup_safe_steps")
         else:
-            applied = self.valve.step(now)
+            applied = self.valve.step(now - self._paused_s)
+        if stalled_s and len(self.stalls) < MAX_STALLS:
+            timed_out = int(bool(applied.flags & FLAG_COMMAND_TIMEOUT))
+            self.stalls.append((last, now, self.k + 1, timed_out, ran))
         self._step(applied, now)
 
     # -- loop hooks -----------------------------------------------------------------
@@ -246,11 +278,17 @@ class PlantSimNode(ElhsNode):
                     self.health = "command timeout: safe command applied"
                     self._step(self.valve.timeout_step(), now)
             elif now >= self._next_tick:
-                self._next_tick += self.dt_s
-                self._tick(now)
-                if now - self._next_tick > 0.1:  # far behind (machine stalled): resync
-                    self.count("resyncs")
+                gap = now - self._last_tick
+                if gap >= STALL_MIN_S:  # stalled: resume the schedule from now
+                    self.count("stalls")
                     self._next_tick = now + self.dt_s
+                    self._tick(now, stalled_s=gap - self.dt_s)
+                else:
+                    self._next_tick += self.dt_s
+                    self._tick(now)
+                    if now - self._next_tick > 0.1:  # far behind (overloaded): resync
+                        self.count("resyncs")
+                        self._next_tick = now + self.dt_s
         elif self._autostart and not self.done:
             if self._autostart_at is None and self.ready():
                 self._autostart_at = now + self.autostart_delay_s
@@ -276,6 +314,10 @@ class PlantSimNode(ElhsNode):
         if not self.lockstep:
             out["latencies_us"] = self.latencies_us.tolist()
             out["periods_us"] = self.periods_us.tolist()
+            out["stall_min_s"] = STALL_MIN_S
+            out["command_timeout_s"] = self.valve.command_timeout_s
+            out["paused_s"] = self._paused_s
+            out["stalls"] = [list(row) for row in self.stalls]
         return out
 
 

@@ -83,6 +83,7 @@ class ElhsNode(Node):
         self.common: CommonNodeParams = self.cfg.section(CommonNodeParams)
         self.mode: str = self.common.mode
         self.sent: dict[str, int] = {}
+        self._topic_of: dict[int, str] = {}  # id of a stream publisher -> its topic
         self.counters: dict[str, int] = {}
         self.required: list[Any] = []
         self.source_guards: list[SourceGuard] = []
@@ -110,6 +111,7 @@ class ElhsNode(Node):
     def stream_publisher(self, msg_type: Any, topic: str, required: bool = True) -> Any:
         pub = self.create_publisher(msg_type, topic, topics.stream_publisher_qos())
         self.sent[pub.topic_name] = 0
+        self._topic_of[id(pub)] = pub.topic_name
         self.stream_pubs.append(pub)
         if required:
             self.required.append(pub)
@@ -188,7 +190,11 @@ class ElhsNode(Node):
 
     def send(self, pub: Any, msg: Any) -> None:
         pub.publish(msg)
-        self.sent[pub.topic_name] += 1
+        # the name once per publisher (Publisher.topic_name asks rcl every time)
+        name = self._topic_of.get(id(pub))
+        if name is None:
+            name = self._topic_of[id(pub)] = pub.topic_name
+        self.sent[name] = self.sent.get(name, 0) + 1
 
     def mark(self, event: str, seq: int, t_s: float) -> None:
         """Sample ``seq`` passed ``event`` at monotonic time ``t_s`` (real time only)."""

@@ -69,7 +69,16 @@ class SourceGuard:
     def for_topic(cls, node: Node, topic: str, source_fqn: str) -> SourceGuard:
         """No subscription (a composed node fed by a direct call): the graph's publishers."""
         resolved = node.resolve_topic_name(topic)
-        return cls(node, resolved, source_fqn, lambda: int(node.count_publishers(resolved)))
+        handle = node.handle
+
+        def count() -> int:
+            # the graph's count for the resolved name, as Node.count_publishers ends up
+            # asking, without expanding and validating the name again at each message
+            # (that took most of the check's time: 15 % of the composed loop's CPU)
+            with handle:
+                return int(handle.get_count_publishers(resolved))
+
+        return cls(node, resolved, source_fqn, count)
 
     def trusted(self) -> bool:
         """Whether the message just received may be used (call once per message)."""
