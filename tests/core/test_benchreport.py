@@ -82,3 +82,24 @@ def test_empty_results_say_so_and_cli_renders_a_file(tmp_path: Path) -> None:
     src.write_text(json.dumps(RESULTS))
     assert main([str(src), str(tmp_path / "page.md")]) == 0
     assert (tmp_path / "page.md").read_text() == render(RESULTS)
+
+
+def test_the_repeated_real_time_runs_and_their_stalls_show() -> None:
+    results = {
+        "realtime_30s_runs": 10,
+        "realtime_30s_runs_clean": 9,
+        "realtime_30s_stalls": 41,
+        "realtime_30s_longest_stall_ms": 131.2,
+        "realtime_30s_stall_causes": {"host": 30, "blocked": 11},
+        "realtime_30s_host_steal_s": 1.234,
+        "realtime_30s_runs_detail": [
+            {"exit_status": 0, "stalls": 3, "longest_stall_ms": 12.0,
+             "stall_causes": {"host": 3}, "host_steal_s": 0.05},
+            {"exit_status": 4, "stalls": 38, "longest_stall_ms": 131.2,
+             "stall_causes": {"host": 27, "blocked": 11}, "host_steal_s": 1.184},
+        ],
+    }  # fmt: skip
+    page = render(results)
+    assert "| of them, exit 0 | 9 |" in page
+    assert "| the longest stall | 131.2 | ms |" in page
+    assert "| 2 | 4 | 38 | 131.2 | blocked 11, host 27 | 1.184 |" in page

@@ -189,19 +189,7 @@ def render(results: Mapping[str, Any]) -> str:
             "",
             *clean,
         ]
-        detail = results.get("realtime_30s_runs_detail")
-        if isinstance(detail, Sequence) and detail:
-            lines += ["", "| run | exit | stalls | longest (ms) | causes | steal (s) |"]
-            lines += ["|---|---|---|---|---|---|"]
-            for i, r in enumerate(detail, 1):
-                causes = ", ".join(
-                    f"{k} {n}" for k, n in sorted((r.get("stall_causes") or {}).items())
-                )
-                lines.append(
-                    f"| {i} | {r.get('exit_status')} | {r.get('stalls')} | "
-                    f"{_num(1)(r.get('longest_stall_ms') or 0.0)} | {causes or '-'} | "
-                    f"{_num(3)(r.get('host_steal_s') or 0.0)} |"
-                )
+        lines += _runs_table(results.get("realtime_30s_runs_detail"))
     can = _table(results, CAN_ROWS)
     if can:
         lines += [
@@ -266,6 +254,21 @@ def render(results: Mapping[str, Any]) -> str:
             *_variant_table(variants, "configuration"),
         ]
     return "\n".join(lines) + "\n"
+
+
+def _runs_table(detail: Any) -> list[str]:
+    """One row per repeated real-time run: its exit status and stalls."""
+    if not isinstance(detail, Sequence) or not detail:
+        return []
+    out = ["", "| run | exit | stalls | longest (ms) | causes | steal (s) |", "|---" * 6 + "|"]
+    for i, r in enumerate(detail, 1):
+        causes = ", ".join(f"{k} {n}" for k, n in sorted((r.get("stall_causes") or {}).items()))
+        out.append(
+            f"| {i} | {r.get('exit_status')} | {r.get('stalls')} | "
+            f"{_num(1)(r.get('longest_stall_ms') or 0.0)} | {causes or '-'} | "
+            f"{_num(3)(r.get('host_steal_s') or 0.0)} |"
+        )
+    return out
 
 
 def _variant_table(variants: Mapping[str, Any], first: str) -> list[str]:
