@@ -18,10 +18,9 @@ arrived, off the state -> command path). Ticks whose command was not computed fr
 the previous sample are counted (``stale_command_steps``). A command older than
 ``plant_sim.command_timeout_s``, or none, gives the safe command. A tick
 ``STALL_MIN_S`` or more after the previous one is a stall of the loop (the host's or
-the process's): the
-simulated cylinder pauses with it (the schedule resumes from the late tick, no
-catch-up) and the held command does not age over the stall, which is recorded
-(``stalls`` in the stats file; ``elhs_lab.stalls`` names its cause).
+the process's): the simulated cylinder pauses with it (the schedule resumes from the
+late tick, no catch-up) and the held command does not age over the stall, which is
+recorded (``stalls`` in the stats file; ``elhs_lab.stalls`` names its cause).
 
 The valve side's rules are :class:`elhs_core.valve_side.ValveSide`'s, the same the
 CAN bridge and its emulator use: a command that is NaN, Inf or beyond
