@@ -38,6 +38,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
+from elhs_lab.stalls import read_steal_s
 from elhs_msgs.msg import (
     ControllerStatus,
     CylinderState,
@@ -164,6 +165,7 @@ def nan_state(node: Node) -> dict[str, Any]:
     wait_diagnostic(node, [f"{NAMESPACE}/controller"], "sources known")
     t_next = time.monotonic()
     sent_at: dict[int, float] = {}
+    steal0 = read_steal_s()
     for seq in range(351):
         while time.monotonic() < t_next:
             spin_once(t_next - time.monotonic())
@@ -172,6 +174,8 @@ def nan_state(node: Node) -> dict[str, Any]:
         t_next += 0.001
     last = sent_at[350]
     spin_for(node, 0.2)
+    stolen = max(b - a for a, b in zip(steal0, read_steal_s(), strict=True))
+    stale_seqs = {m.state_seq for _, m in status if m.flags & ControllerStatus.FLAG_STALE_STATE}
     nan_cmd = [(t, m) for t, m in got if m.state_seq == 300]
     nan_status = [m for _, m in status if m.state_seq == 300]
     stale = [(t, m) for t, m in got if t > last and m.state_seq == 350 and m.flags & 4]
@@ -188,7 +192,13 @@ def nan_state(node: Node) -> dict[str, Any]:
         "stale_status_flags": stale_status[0].flags if stale_status else None,
         "commands": len(got),
         "good_before_nan": sum(1 for _, m in got if m.state_seq < 300 and not m.flags & 4),
+        "unexplained_safe_before_nan": sorted(
+            m.state_seq
+            for _, m in got
+            if m.state_seq < 300 and m.flags & 4 and m.state_seq not in stale_seqs
+        ),
         "answer_delay_p99_s": _p99(_first_answers(got, sent_at, 300)),
+        "steal_s": stolen,
     }
 
 

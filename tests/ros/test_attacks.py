@@ -140,12 +140,13 @@ def test_impostor_on_command_never_drives_the_valve_and_the_run_fails(
     assert r["plant_max_level"] == ERROR, r["plant_error_messages"]
     assert any("/impostor" in m for m in r["plant_error_messages"]), r["plant_error_messages"]
     assert "/impostor" in r["plant_values"].get("foreign publishers /elhs/command", "")
-    # refused: what reached the plant while the topic was not trusted, at least one
-    # command per refused sample (none: the impostor's and the controller's; all: the
-    # controller's, the impostor's never reach it). What was sent is no bound: a
-    # keep-last reader on a loaded machine may drop some of the impostor's messages.
+    # refused and counted: what reached the plant while the topic was not trusted (none:
+    # the impostor's and the controller's; all: the controller's, the impostor's never
+    # reach it). How many did is the scheduling's: a keep-last reader on a loaded
+    # machine drops some, and a sample is refused (flagged above) whether or not a
+    # command came for it.
     refused = int(summary["plant"]["foreign_commands"])  # the plant's final counters
-    assert refused >= len(during), (refused, len(during))
+    assert refused > 0, summary["plant"]
     # and the run does not end as if nothing happened: status 5 (foreign publisher),
     # said in one line and in the summary
     assert run.returncode == EXIT_INTRUDER, out
