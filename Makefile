@@ -88,12 +88,14 @@ lint: $(VENV_STAMP)
 		src/elhs_daq_bridge/elhs_daq_bridge
 
 # Two passes: the tests whose subject is not timing on both cores (xdist, a ROS domain
-# per worker), then the real-time ones alone, one at a time, on a machine left to them.
+# per worker; a file's tests on one worker, so its module and session fixtures, a
+# fresh colcon build or the recorded bags, are made once), then the real-time ones
+# alone, one at a time, on a machine left to them.
 TEST_WORKERS ?= 2
 test: $(SETUP_STAMP)
 	@$(MAKE) --no-print-directory lint
 	@echo "==> test: pytest tests, all but the real-time tests, $(TEST_WORKERS) workers"
-	$(WITH_ENV) python -m pytest tests -q -m "not realtime" -n $(TEST_WORKERS) --dist loadgroup
+	$(WITH_ENV) python -m pytest tests -q -m "not realtime" -n $(TEST_WORKERS) --dist loadfile
 	@echo "==> test: pytest tests, the real-time tests, one at a time"
 	$(WITH_ENV) python -m pytest tests -q -m realtime -p no:xdist
 
