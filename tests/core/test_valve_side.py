@@ -306,3 +306,23 @@ def test_fuzz_never_raises_and_always_bounded() -> None:
     assert c["safe_command_steps"] == safe_seen
     assert c["steps"] == safe_seen + valid_seen
     assert c["fresh_command_steps"] + c["stale_command_steps"] - c["timeout_steps"] <= valid_seen
+
+
+def test_a_pause_keeps_the_held_command_from_ageing_over_it() -> None:
+    v = ValveSide(10.0, 0.05, 50)
+    v.published(0)
+    assert v.offer(1.0, 0, 1.000)
+    v.published(1)
+    # the valve side stalled 0.3 s until t = 1.302: the command held does not age over it
+    v.pause(0.3, 1.302)
+    a = v.step(1.302)
+    assert a.voltage_v == 1.0 and not a.flags & FLAG_COMMAND_TIMEOUT
+    # a command that came during a stall is as new as the stall's end, not in the future
+    assert v.offer(2.0, 1, 1.5)
+    v.pause(0.3, 1.501)
+    assert v.step(1.502).voltage_v == 2.0
+    assert v.step(1.54).voltage_v == 2.0
+    # nonsense changes nothing; without a pause the timeout holds
+    v.pause(float("nan"), 1.6)
+    v.pause(-1.0, 1.6)
+    assert v.step(1.6).flags & FLAG_COMMAND_TIMEOUT

@@ -175,7 +175,6 @@ def nan_state(node: Node) -> dict[str, Any]:
     last = sent_at[350]
     spin_for(node, 0.2)
     stolen = max(b - a for a, b in zip(steal0, read_steal_s(), strict=True))
-    stale_seqs = {m.state_seq for _, m in status if m.flags & ControllerStatus.FLAG_STALE_STATE}
     nan_cmd = [(t, m) for t, m in got if m.state_seq == 300]
     nan_status = [m for _, m in status if m.state_seq == 300]
     stale = [(t, m) for t, m in got if t > last and m.state_seq == 350 and m.flags & 4]
@@ -192,11 +191,6 @@ def nan_state(node: Node) -> dict[str, Any]:
         "stale_status_flags": stale_status[0].flags if stale_status else None,
         "commands": len(got),
         "good_before_nan": sum(1 for _, m in got if m.state_seq < 300 and not m.flags & 4),
-        "unexplained_safe_before_nan": sorted(
-            m.state_seq
-            for _, m in got
-            if m.state_seq < 300 and m.flags & 4 and m.state_seq not in stale_seqs
-        ),
         "answer_delay_p99_s": _p99(_first_answers(got, sent_at, 300)),
         "steal_s": stolen,
     }

@@ -157,6 +157,19 @@ class ValveSide:
         self._held_invalid_counted = False
         return True
 
+    def pause(self, seconds: float, now_s: float) -> None:
+        """The valve side did not run for ``seconds`` until monotonic time ``now_s`` (a
+        stall of a simulated valve side, whose world paused with it): the command held
+        does not age over the pause. Its receipt time moves on by ``seconds``, never
+        past ``now_s`` (a command that came during the stall is as new as the stall's
+        end). A non-finite or negative argument changes nothing."""
+        d = _as_float(seconds)
+        t = _as_float(now_s)
+        if not (math.isfinite(d) and d > 0 and math.isfinite(t)):
+            return
+        if self._held_seq is not None:
+            self._held_t = min(self._held_t + d, max(self._held_t, t))
+
     def held_seq(self) -> int | None:
         """The state seq of the command held, None when there is none."""
         return self._held_seq

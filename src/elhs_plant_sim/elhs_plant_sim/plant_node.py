@@ -128,7 +128,7 @@ class PlantSimNode(ElhsNode):
         # between); elhs_lab.stalls names their cause
         self.stalls: list[tuple[float, float, int, int, float]] = []
         self._last_cpu = 0.0
-        self._paused_s = 0.0  # real time: the stalls the simulator's clock skipped
+        self._paused_s = 0.0  # real time: the stalls the simulator paused over
         self.t_start = 0.0
         self.t_end = 0.0
         self.health = "waiting for start"
@@ -214,7 +214,7 @@ class PlantSimNode(ElhsNode):
             self.count("commands_outside_run")
             return
         seq = msg.state_seq
-        taken = self.valve.offer(msg.voltage_v, seq, now - self._paused_s, authorised=trusted)
+        taken = self.valve.offer(msg.voltage_v, seq, now, authorised=trusted)
         self._had_command = self._had_command or taken
         if self.lockstep:
             if not trusted and seq == self.k:  # answer the sample, safely
@@ -234,8 +234,8 @@ class PlantSimNode(ElhsNode):
         """Real time: one period elapsed; step with the latest command (ZOH).
 
         ``stalled_s`` > 0: the loop stalled that much beyond one period: the
-        simulated cylinder paused with it, so the simulator's clock, on which the held
-        command ages, skips the stall (``_paused_s``)."""
+        simulated cylinder paused with it, and so does the valve side's clock for the
+        command held (``ValveSide.pause``; ``_paused_s`` sums the stalls)."""
         period = now - self._last_tick
         self.periods_us.append(period * 1e6)
         last = self._last_tick
@@ -243,7 +243,11 @@ class PlantSimNode(ElhsNode):
         cpu = time.thread_time()  # this thread's CPU time: what it ran over a stall
         ran = cpu - self._last_cpu
         self._last_cpu = cpu
-        self._paused_s += stalled_s
+        if stalled_s:
+            # the command held does not age over the stall (one that came during it,
+            # the stall having fallen inside the previous tick's chain, counts as new)
+            self._paused_s += stalled_s
+            self.valve.pause(stalled_s, now)
         if self._intruded():
             applied = self.valve.safe_step(FLAG_COMMAND_REFUSED)
         elif self.valve.held_seq() is None and not self._had_command:
@@ -251,7 +255,7 @@ class PlantSimNode(ElhsNode):
             applied = self.valve.safe_step(FLAG_COMMAND_TIMEOUT)
             self.count("startup_safe_steps")
         else:
-            applied = self.valve.step(now - self._paused_s)
+            applied = self.valve.step(now)
         if stalled_s and len(self.stalls) < MAX_STALLS:
             timed_out = int(bool(applied.flags & FLAG_COMMAND_TIMEOUT))
             self.stalls.append((last, now, self.k + 1, timed_out, ran))
