@@ -7,6 +7,7 @@ receive thread, as a removed USB adapter or a downed can0 does.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -34,5 +35,7 @@ def test_a_vanished_interface_faults_reconnects_and_stays_disarmed(
     # one loss, one event; the operator arms again and it takes
     assert r["losses"] == 1, r
     assert r["rearmed"] and r["armed_after_rearm"], r
-    # logged: armed, the loss, the fault, the reconnection, armed again
-    assert "lost (receive failed" in proc.stderr + proc.stdout
+    # logged: armed, the loss (seen first by the receive or the send side, whichever
+    # the scheduling makes first), the fault, the reconnection, armed again
+    log = proc.stderr + proc.stdout
+    assert re.search(r"lost \((receive failed|send failed|receive thread ended)", log), log

@@ -384,7 +384,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "layout": result.get("layout"),
         "rt_priority": args.rt_priority,
         "executor": "EventsExecutor, spin_once loop",
-        "qos": "reliable, volatile, keep_last (writers 1000, control readers 10)",
+        "qos": "reliable, volatile, keep_last (writers 5000, control readers 10)",
         "bench_wall_time_s": round(time.monotonic() - started, 1),
         "processor_count": os.cpu_count() or 0,
         "git_revision": revision,

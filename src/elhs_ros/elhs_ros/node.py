@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import contextlib
 import gc
+import inspect
 import json
 import os
 import signal
@@ -392,6 +393,11 @@ def spin_nodes(make_nodes: Callable[[], list[ElhsNode]], argv: Sequence[str] | N
         executor = _make_executor()
         for node in nodes:
             executor.add_node(node)
+        # rclpy's logger finds its caller with inspect.getframeinfo, whose first call
+        # builds inspect's module-file cache: 48 ms of CPU here, and a 80-130 ms stall
+        # of the loop where a node first logged mid-run (an impostor's appearance).
+        # Built now, before the loop; a log call then costs about 1 ms.
+        inspect.getframeinfo(inspect.currentframe())  # type: ignore[arg-type]
         # everything built so far lives for the whole run: keep it out of the
         # collector's full passes (fewer, shorter pauses in the 1 kHz loop)
         gc.collect()

@@ -41,6 +41,10 @@ makes the topic untrusted at once, but is reported as a foreign publisher only w
 stays unnamed this long (else every start-up could report a false intruder)."""
 
 
+VERIFY_PERIOD_S = 0.01
+"""How often the graph is asked again while a source's publisher is not named yet."""
+
+
 class SourceGuard:
     """Checks that ``topic`` has exactly one publisher: the node ``source`` (FQN)."""
 
@@ -56,6 +60,10 @@ class SourceGuard:
         self._known = False
         self._intruded = False
         self._quarantine_until = 0.0
+        # while a publisher is not named yet the graph is asked again at most this often,
+        # not at every message (at three hand-overs a sample that overloaded the loop:
+        # a 109 ms stall when an impostor joined); its messages are untrusted meanwhile
+        self._next_verify = 0.0
         self.foreign: set[str] = set()  # every foreign publisher seen (node FQN or "unknown")
         self.intrusions = 0  # times a foreign publisher appeared
         self.untrusted_messages = 0
@@ -83,7 +91,7 @@ class SourceGuard:
     def trusted(self) -> bool:
         """Whether the message just received may be used (call once per message)."""
         n = self.publisher_count()
-        if n != self._count or not self._known:
+        if n != self._count or (not self._known and time.monotonic() >= self._next_verify):
             self._verify(n)
         trusted = self._trusted and time.monotonic() >= self._quarantine_until
         if not trusted:
@@ -96,6 +104,7 @@ class SourceGuard:
 
     def _verify(self, count: int) -> None:
         self._count = count
+        self._next_verify = time.monotonic() + VERIFY_PERIOD_S
         infos = self.node.get_publishers_info_by_topic(self.topic)
         names = []
         for info in infos:

@@ -8,7 +8,7 @@ RELIABLE, VOLATILE, KEEP_LAST. In lockstep every sample must arrive (a lost stat
 command would stall the loop until the timeout and change the result), so the stream
 is reliable; on loopback a reliable sample that arrives first time costs nothing more
 than a best-effort one (the ACK/NACK traffic is off the critical path). The writers
-keep ``PUBLISHER_DEPTH`` samples (1 s at 1 kHz) so a reader that falls behind for a
+keep ``PUBLISHER_DEPTH`` samples (5 s at 1 kHz) so a reader that falls behind for a
 moment (the recorder, on a loaded machine) still gets every sample resent instead of
 losing it; the control readers keep a short queue (``CONTROL_READER_DEPTH``) because
 they only ever want the newest sample. VOLATILE: a late joiner must not be handed old
@@ -59,7 +59,7 @@ ESTOP = "estop"  # std_msgs/Bool, operator -> daq_bridge (true latches an emerge
 
 CONTROL_TOPICS = (STATE, TRUTH, COMMAND, ESTIMATE, STATUS)
 
-PUBLISHER_DEPTH = 1000
+PUBLISHER_DEPTH = 5000
 CONTROL_READER_DEPTH = 10
 DIAGNOSTICS_DEPTH = 100
 
