@@ -26,7 +26,6 @@ import math
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -58,9 +57,10 @@ from elhs_core.params import SuiteParams, from_mapping
 from elhs_core.trajectories import make_trajectory
 from elhs_lab.bagtable import BagContents, BagError, Topic, read_bag
 from elhs_lab.latency import trace_breakdown
+from elhs_lab.run_record import Run
 from elhs_lab.runstats import PLANT_NODES, node_stats, read_stats
 
-__all__ = ["Run", "analyze_run", "load_run", "main", "table"]
+__all__ = ["analyze_run", "load_run", "main", "table"]
 
 Array = npt.NDArray[Any]
 F64 = npt.NDArray[np.float64]
@@ -103,36 +103,6 @@ TABLE_ROWS = (
     ("control_effort", "control effort (RMS)", "V"),
     ("chattering", "chattering (TV)", "V"),
 )
-
-
-@dataclass
-class Run:
-    """One recorded (or simulated) run: aligned series on the sample grid and results."""
-
-    path: Path
-    label: str
-    meta: dict[str, str]
-    params: SuiteParams
-    tree: dict[str, Any]
-    series: dict[str, F64]
-    streams: dict[str, Topic] = field(default_factory=dict)
-    contents: BagContents | None = None
-    simulated: bool = False
-    warnings: list[str] = field(default_factory=list)
-    notes: list[str] = field(default_factory=list)
-    results: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def trajectory(self) -> str:
-        return self.meta.get("trajectory") or self.params.trajectory.name
-
-    @property
-    def controller(self) -> str:
-        return self.meta.get("controller") or self.params.controller.name
-
-    @property
-    def mode(self) -> str:
-        return self.meta.get("mode", "")
 
 
 # -- loading ----------------------------------------------------------------------------

@@ -20,7 +20,7 @@ import numpy.typing as npt
 from elhs_lab.runstats import PLANT_NODES, node_stats, read_stats
 
 if TYPE_CHECKING:
-    from elhs_lab.analyze import Run
+    from elhs_lab.run_record import Run
 
 __all__ = ["compare_page", "envelope", "overlays", "run_page"]
 

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 import yaml
 
 if TYPE_CHECKING:
-    from elhs_lab.analyze import Run
+    from elhs_lab.run_record import Run
 
 __all__ = ["write_report"]
 

@@ -37,8 +37,9 @@ from elhs_core.observer import EdoState
 from elhs_core.paramfile import parse_set
 from elhs_core.params import SuiteParams, flatten, from_mapping
 from elhs_core.sample_gate import Admission, SampleGate
-from elhs_lab.analyze import Run, analyze_run, load_run, report, write_json
+from elhs_lab.analyze import analyze_run, load_run, report, write_json
 from elhs_lab.bagtable import BagError
+from elhs_lab.run_record import Run
 
 __all__ = ["OpenLoop", "main", "open_loop", "simulate", "verify"]
 
