@@ -320,6 +320,13 @@ def run_lockstep_loop(rig: dict[str, Any], **faults: Any) -> tuple[BridgeCore, E
             commanded[s.seq] = u
             send(bus, core.on_command(u, s.seq, now, True))
     assert emu.k == STEPS, f"stepped {emu.k} of {STEPS}"
+    # the emulator goes on holding the last sample: stop it, then the bridge reads every
+    # frame still on the bus, so that its counts cover all the emulator sent
+    rig["stop"].set()
+    rig["thread"].join(timeout=10)
+    assert not rig["thread"].is_alive()
+    while (msg := bus.recv(0)) is not None:
+        core.on_frame(msg.arbitration_id, bytes(msg.data), time.monotonic())
     assert core.counters.get("soft_limit_cuts", 0) == 0
     # what the valve got, sample by sample, is what was commanded for that sample
     applied = {int(k): u for (k, u, _, _) in emu.log}

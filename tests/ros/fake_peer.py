@@ -28,6 +28,7 @@ import math
 import os
 import sys
 import time
+from collections.abc import Callable
 from typing import Any
 
 import rclpy
@@ -103,11 +104,19 @@ def wait_matched(node: Node, endpoints: list[Any], timeout_s: float = 30.0) -> N
     raise SystemExit("peers not matched")
 
 
-def wait_diagnostic(node: Node, targets: list[str], key: str, timeout_s: float = 30.0) -> None:
-    """Waits until each node of ``targets`` (FQN) reports ``key`` true on /diagnostics:
-    ``ready`` (as the orchestrator waits: inputs matched and sources named) or
-    ``sources known`` (every source it trusts named in its graph; before that it
-    answers this peer's data with the safe command, as an unnamed publisher's)."""
+def wait_diagnostic(
+    node: Node,
+    targets: list[str],
+    key: str,
+    timeout_s: float = 30.0,
+    want: Callable[[str], bool] = lambda value: value == "true",
+) -> None:
+    """Waits until each node of ``targets`` (FQN) reports ``key`` true (or a value that
+    ``want`` takes) on /diagnostics: ``ready`` (as the orchestrator waits: inputs
+    matched and sources named), ``sources known`` (every source it trusts named in its
+    graph; before that it answers this peer's data with the safe command, as an unnamed
+    publisher's), or ``subscribers <topic>`` (its writer has matched that many readers:
+    only then does a reader get its samples, whatever the reader's side says)."""
     seen: dict[str, str] = {}
 
     def on_diag(msg: DiagnosticArray) -> None:
@@ -118,7 +127,7 @@ def wait_diagnostic(node: Node, targets: list[str], key: str, timeout_s: float =
 
     sub = node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, QOS)
     try:
-        if not spin_until(lambda: all(seen.get(t) == "true" for t in targets), timeout_s):
+        if not spin_until(lambda: all(want(seen.get(t, "")) for t in targets), timeout_s):
             raise SystemExit(f"{targets}: not {key} ({seen})")
     finally:
         node.destroy_subscription(sub)
@@ -163,6 +172,15 @@ def nan_state(node: Node) -> dict[str, Any]:
     est_sub = node.create_subscription(ObserverEstimate, "/elhs/estimate", lambda m: None, QOS)
     wait_matched(node, [pub, est_sub, *node.subscriptions])
     wait_diagnostic(node, [f"{NAMESPACE}/controller"], "sources known")
+    # the controller's writers have matched this peer's readers (under load that came
+    # more than the test's 0.35 s after this side's match: the status was never sent)
+    for topic in ("command", "status"):
+        wait_diagnostic(
+            node,
+            [f"{NAMESPACE}/controller"],
+            f"subscribers {NAMESPACE}/{topic}",
+            want=lambda value: value.isdigit() and int(value) >= 1,
+        )
     t_next = time.monotonic()
     sent_at: dict[int, float] = {}
     steal0 = read_steal_s()

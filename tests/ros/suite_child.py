@@ -3,9 +3,10 @@ kills one of its processes mid-run.
 
     python suite_child.py SCENARIO OUT_DIR
 
-``kill_recorder``: lockstep run, SIGKILL the recorder 2 s after the start, then stop
-the rest. ``kill_controller``: lockstep run with a 50 ms command timeout, SIGKILL the
-controller 1 s after the start, let the plant run on for 1 s, stop everything.
+``kill_recorder``: lockstep run, SIGKILL the recorder 0.6 s after it reported 1000
+states written, then stop the rest. ``kill_controller``: lockstep run with a 50 ms
+command timeout, SIGKILL the controller 1 s after the start, let the plant run on for
+1 s, stop everything.
 Prints one line ``RESULT <json>`` (run dir, kill time) and exits 0.
 """
 
@@ -19,6 +20,22 @@ from pathlib import Path
 from elhs_bringup.run import Suite, workspace_root
 from elhs_core.paramfile import load_params_file
 from elhs_core.params import from_mapping
+
+KILL_AFTER_STATES = 1000
+
+
+def wait_recorded(suite: Suite, states: int, timeout_s: float) -> int:
+    """Spin the orchestrator until the recorder reports ``states`` state messages
+    written; the count it reported."""
+    assert suite.monitor is not None
+    end = time.monotonic() + timeout_s
+    key = "recorded /elhs/state"
+    while time.monotonic() < end:
+        suite.monitor.spin(0.1)
+        n = int(suite.monitor.value("recorder", key) or 0)
+        if n >= states:
+            return n
+    raise SystemExit(f"the recorder did not report {states} states in {timeout_s} s")
 
 
 def main(scenario: str, out: Path) -> int:
@@ -34,7 +51,11 @@ def main(scenario: str, out: Path) -> int:
         suite.wait_ready()
         suite.start_plant()
         if scenario == "kill_recorder":
-            time.sleep(2.0)
+            # an event, not a time: the recorder says (diagnostics, every second) it
+            # has written KILL_AFTER_STATES states, which a flush (every 0.5 s) must
+            # then have put on disk before the kill 0.6 s later
+            result["recorded_before_kill"] = wait_recorded(suite, KILL_AFTER_STATES, 60.0)
+            time.sleep(0.6)
             result["kill_ns"] = time.time_ns()
             suite.kill("recorder")
         elif scenario == "kill_controller":

@@ -141,5 +141,6 @@ def test_kill_9_recorder_loses_at_most_half_a_second(
     with Rosbag2Reader(run_dir) as reader:
         last_ns = max(t for _, t, _ in reader.messages())
         states = next(c for c in reader.connections if c.topic == "/elhs/state").msgcount
-    assert states > 500
+    # what the recorder had written a flush before the kill is on disk
+    assert states >= result["recorded_before_kill"] >= 1000, (states, result)
     assert result["kill_ns"] - last_ns <= 0.5e9, "more than 0.5 s lost"

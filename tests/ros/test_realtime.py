@@ -20,7 +20,12 @@ import pytest
 from suite_util import kill_group, one_line_error, run_suite
 
 import elhs_bringup.run as run_module
-from elhs_bringup.run import DEFAULT_RT_PRIORITY, fifo_permitted, resolve_rt_priority
+from elhs_bringup.run import (
+    DEFAULT_RT_PRIORITY,
+    fifo_permitted,
+    recorder_priority,
+    resolve_rt_priority,
+)
 from elhs_core.errors import ParameterError
 from elhs_lab.stalls import StallCause
 
@@ -81,15 +86,17 @@ def test_realtime_run(
     assert summary["mode"] == "realtime"
     assert (run_dir / "metadata.yaml").exists()
     # the default priority: in the layout all, the critical process at SCHED_FIFO 20
-    # where the user may (root here), the recorder at normal priority; else all normal
+    # where the user may (root here), the recorder at FIFO 10 below it; else all normal
     permitted = fifo_permitted(DEFAULT_RT_PRIORITY)
     rt = DEFAULT_RT_PRIORITY if permitted and summary["composed"] == "all" else 0
     assert summary["rt_priority"] == rt
+    assert summary["recorder_rt_priority"] == recorder_priority(rt) == (10 if rt else 0)
     sched = {
         f.name: json.loads(f.read_text())["scheduler"] for f in (run_dir / "stats").glob("*.json")
     }
     for name, got in sched.items():
-        want = {"policy": "fifo", "priority": rt} if rt and "recorder" not in name else None
+        prio = recorder_priority(rt) if "recorder" in name else rt
+        want = {"policy": "fifo", "priority": prio} if prio else None
         assert got == (want or {"policy": "other", "priority": 0}), (name, got)
 
 

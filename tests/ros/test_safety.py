@@ -77,9 +77,7 @@ def test_nan_and_stale_state_give_the_safe_command_within_5_ms(
     # NaN position -> the safe command is the answer to that very sample (how soon it
     # comes is the scheduling's, not the rule's), its status says why
     assert r["nan_voltage"] == 0.0 and r["nan_cmd_flags"] & SAFE, r
-    if r["nan_status_flags"] is not None:  # the status stream, unlike the command, may
-        # miss that sample here (seen once under load, cause not found): not the claim
-        assert r["nan_status_flags"] & (STATUS_INVALID | STATUS_FAULT | STATUS_SAFE), r
+    assert r["nan_status_flags"] & (STATUS_INVALID | STATUS_FAULT | STATUS_SAFE), r
     # no state for stale_timeout_s (2 ms) -> safe command, FLAG_STALE_STATE, within 5 ms
     # of the last state. The delay measured here includes the hop back to this peer, so
     # a loop slower than 3 ms for its normal answers (their p99 round trip: state out,

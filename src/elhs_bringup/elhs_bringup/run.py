@@ -160,11 +160,25 @@ def check_compose(compose: str, mode: str) -> None:
 
 DEFAULT_RT_PRIORITY = 20
 """SCHED_FIFO priority of the critical-path process of a real-time run in the layout
-``all`` unless ``--rt-priority`` says otherwise (the recorder stays at normal
-priority). Not the default of the layouts with a process per node: there the plant,
-EDO and controller at FIFO took most of two cores and left the recorder, at normal
-priority, too little time: the likely cause of a test run with an extra process that
-recorded 3156 of 5000 truth messages."""
+``all`` unless ``--rt-priority`` says otherwise (the recorder runs just below it, see
+:func:`recorder_priority`). Not the default of the layouts with a process per node:
+there the plant, EDO and controller at FIFO took most of two cores and left the
+recorder, at normal priority, too little time: the likely cause of a test run with an
+extra process that recorded 3156 of 5000 truth messages."""
+
+RECORDER_PRIORITY_BELOW = 10
+"""How far below the critical path the recorder's SCHED_FIFO priority is."""
+
+
+def recorder_priority(rt_priority: int) -> int:
+    """The recorder's SCHED_FIFO priority in a run whose critical path has
+    ``rt_priority`` (0: both at normal priority). Below the critical path, which always
+    preempts it, and above every process at normal priority: at normal priority, a busy
+    neighbour (an impostor peer in a test, a CI job) took its time and it lost 12316 of
+    30000 messages of a 6 s run (the publishers keep 5000 each: 5 s of backlog)."""
+    if rt_priority <= 0:
+        return 0
+    return max(1, rt_priority - RECORDER_PRIORITY_BELOW)
 
 
 def fifo_permitted(priority: int) -> bool:
@@ -424,8 +438,9 @@ class Suite:
         for prog in self.programs():
             log = open(run / "logs" / f"{prog}.log", "wb")  # noqa: SIM115
             env = dict(self.env)
-            if self.rt_priority and prog != "recorder":
-                env["ELHS_RT_PRIORITY"] = str(self.rt_priority)
+            prio = recorder_priority(self.rt_priority) if prog == "recorder" else self.rt_priority
+            if prio:
+                env["ELHS_RT_PRIORITY"] = str(prio)
             self.procs[prog] = subprocess.Popen(
                 self.command(prog), env=env, stdout=log, stderr=subprocess.STDOUT
             )
@@ -903,6 +918,7 @@ def run(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
         "error": error or None,
         "composed": suite.compose,
         "rt_priority": rt_priority,
+        "recorder_rt_priority": recorder_priority(rt_priority),
         "cpu_percent": suite.cpu_percent() if suite.t_done else {},
         "timing": timing_stats(suite.stats_path(suite.plant_node)),
         "host": suite.host_report(),
