@@ -1,4 +1,4 @@
-"""The RK4 plant against an independent scipy Radau solution, and its limits."""
+"""The RK4 plant against an independent scipy solution (DOP853, rtol 1e-10), and its limits."""
 
 from __future__ import annotations
 
@@ -84,7 +84,7 @@ def reference_rhs(plant: PlantParams, u_of_t):  # type: ignore[no-untyped-def]
     ],
     ids=["eq1", "two_chamber", "two_chamber_spool_friction_load"],
 )
-def test_rk4_matches_a_tight_radau_reference(plant: PlantParams) -> None:
+def test_rk4_matches_a_tight_dop853_reference(plant: PlantParams) -> None:
     n = 200  # 0.2 s, many hydraulic periods
     sim = Plant(MODEL, plant, 1e-3)
     xs = [sim.x]
@@ -110,7 +110,9 @@ def test_rk4_matches_a_tight_radau_reference(plant: PlantParams) -> None:
             rhs,
             (k * 1e-3, (k + 1) * 1e-3),
             state,
-            method="Radau",
+            # explicit 8th order: the model is not stiff at these steps (Radau, implicit,
+            # gave the same solution within 1e-11 m at 7 times the time: 21 s a case)
+            method="DOP853",
             rtol=1e-10,
             atol=[1e-12, 1e-10, 1e-2, 1e-2, 1e-12, 1e-9],
         )

@@ -5,7 +5,7 @@ First elhs_core alone (it must install and run a closed loop without matplotlib)
 then elhs_lab on top (the offline ``sim`` CLI). pip resolves the dependencies from
 the configured index, constrained to requirements/lock.txt. The sources are copied
 to a temporary directory first, so pip's in-tree build leaves nothing in src/.
-About 25 s, most of it pip.
+pip does not byte-compile (``--no-compile``, as ``make setup``): 80 s here instead of 112 s.
 """
 
 from __future__ import annotations
@@ -63,7 +63,7 @@ class Venv:
 
     def pip_install(self, *paths: Path, cwd: Path) -> None:
         proc = self.run(
-            "-m", "pip", "install", "--progress-bar", "off", "-c", str(LOCK),
+            "-m", "pip", "install", "--progress-bar", "off", "--no-compile", "-c", str(LOCK),
             *map(str, paths), cwd=cwd, timeout=PIP_TIMEOUT_S,
         )  # fmt: skip
         assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-4000:]

@@ -3,12 +3,13 @@
 One source for the physics (eq. 1 and the two-chamber model) used by
 :class:`elhs_core.plant.Plant` for integration and for its ground truth. The
 functions take the plant's constants as one float tuple (see :func:`pack`).
-When numba is installed they are compiled on first use (cached on disk);
-``ELHS_JIT=0`` runs them as plain Python, with the same results to rounding.
+When numba is installed they are compiled when the first plant is built (cached on
+disk); ``ELHS_JIT=0`` runs them as plain Python, with the same results to rounding.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import os
 from collections.abc import Callable
@@ -42,7 +43,9 @@ def pack(**values: float) -> tuple[float, ...]:
 
 def native(constants: tuple[float, ...]) -> Any:
     """The constants in the form the kernel takes fastest: a float64 array when
-    compiled (a tuple of 37 floats costs microseconds to unbox), else the tuple."""
+    compiled (a tuple of 37 floats costs microseconds to unbox), else the tuple. The
+    first call compiles the kernel (or loads it from numba's cache)."""
+    _ensure_compiled()
     if JIT:
         import numpy as np
 
@@ -186,19 +189,26 @@ def _compile(fn: Callable[..., Any]) -> Callable[..., Any]:
     return numba.njit(cache=True, nogil=True)(fn)
 
 
-JIT = False
+JIT = os.environ.get("ELHS_JIT", "1") != "0" and importlib.util.find_spec("numba") is not None
+"""Whether the kernel runs compiled: numba installed and ``ELHS_JIT`` not 0."""
 load: Callable[[float, tuple[float, ...]], float] = _load
 friction: Callable[[float, tuple[float, ...]], float] = _friction
 derivatives: Callable[..., tuple[float, float, float]] = _derivatives
 advance: Callable[..., tuple[float, float, float, float, float, float]] = _advance
+_compiled = False
 
-if os.environ.get("ELHS_JIT", "1") != "0":
-    try:
-        _load = _compile(_load)
-        _friction = _compile(_friction)
-        _derivatives = _compile(_derivatives)
-        _advance = _compile(_advance)
-        load, friction, derivatives, advance = _load, _friction, _derivatives, _advance
-        JIT = True
-    except ImportError:  # numba missing: the same functions, interpreted
-        pass
+
+def _ensure_compiled() -> None:
+    """Compile the kernel on the first :func:`native` (a plant's construction), not at
+    import: importing numba costs 0.7 s here, which every process that imports the core
+    but steps no plant (controller, EDO, recorder, the orchestrator) paid at start."""
+    global load, friction, derivatives, advance, _load, _friction, _derivatives, _advance
+    global _compiled
+    if _compiled or not JIT:
+        return
+    _load = _compile(_load)
+    _friction = _compile(_friction)
+    _derivatives = _compile(_derivatives)
+    _advance = _compile(_advance)
+    load, friction, derivatives, advance = _load, _friction, _derivatives, _advance
+    _compiled = True
