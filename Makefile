@@ -30,7 +30,7 @@ SIM_ARGS = $(if $(CONTROLLER),--controller $(CONTROLLER)) --trajectory $(TRAJECT
 	--preset $(PRESET) --out $(OUT) $(if $(PARAMS),--params $(PARAMS))
 RUN_ARGS = $(if $(CONTROLLER),--controller $(CONTROLLER)) --trajectory $(TRAJECTORY) --duration $(DURATION) \
 	--preset $(PRESET) --mode $(MODE) --out $(RUNS) $(if $(COMPOSE),--compose $(COMPOSE)) --plant $(PLANT) \
-	$(if $(PARAMS),--params $(PARAMS))
+	$(if $(PARAMS),--params $(PARAMS)) $(if $(GAINS),--gains $(GAINS))
 
 .PHONY: help setup run sim test lint bench profile tune compare analyze lock clean distclean
 
@@ -42,7 +42,8 @@ help:
 	@echo "             TRAJECTORY, DURATION, PRESET, MODE=$(MODE)|realtime, RUNS=$(RUNS),"
 	@echo "             COMPOSE=none|control|all (default: all in realtime, none in lockstep),"
 	@echo "             PLANT=sim|can|canopen: the simulated cylinder, or the bench emulator over CAN,"
-	@echo "             its valve a DAQ output or a CiA 408 device; PARAMS=file)"
+	@echo "             its valve a DAQ output or a CiA 408 device; PARAMS=file;"
+	@echo "             GAINS=tuned|paper: config/tuned_gains.yaml (default) or Table 2's)"
 	@echo "make lint    ruff check, ruff format --check, mypy (strict) on elhs_core and the ROS packages"
 	@echo "make test    lint, then pytest tests/"
 	@echo "make bench   benchmarks -> results/bench.json, docs/benchmarks-results.md"

@@ -67,3 +67,22 @@ def test_launch_file_starts_installed_executables_with_the_config() -> None:
     for preset in ("bench", "paper"):
         assert (ROOT / "config" / f"{preset}.yaml").is_file()
     compile(text, str(LAUNCH), "exec")
+
+
+def test_launch_file_takes_the_gains_of_make_run() -> None:
+    """``gains:=`` is declared and resolved by the same functions as ``make run``."""
+    tree = ast.parse(LAUNCH.read_text())
+    declared = {
+        node.elts[0].value
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Tuple)
+        and len(node.elts) == 3
+        and isinstance(node.elts[0], ast.Constant)
+    }
+    assert "gains" in declared
+    called = {
+        node.func.id
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
+    }
+    assert {"choose_gain_set", "gain_values"} <= called

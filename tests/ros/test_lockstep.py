@@ -24,8 +24,11 @@ from suite_util import decode_bag, run_suite
 
 from elhs_bringup.run import make_parser
 from elhs_core.paramfile import load_params_file
-from elhs_core.params import CONTROLLER_NAMES, default_controller, from_mapping
+from elhs_core.params import CONTROLLER_NAMES, default_controller, flatten, from_mapping, to_mapping
 from elhs_core.runner import run_closed_loop
+from elhs_lab.experiments import TUNED_GAINS_FILE, load_tuned_gains
+
+ROOT = Path(__file__).resolve().parents[2]
 
 DURATION = "2"
 _runs: dict[str, tuple[Path, dict[str, Any]]] = {}
@@ -53,6 +56,11 @@ def test_lockstep_matches_offline_core(
 
     params = from_mapping(load_params_file(run_dir / "params.yaml"))
     assert params.controller.name == controller
+    # make run's default gains: the tuned ones where the tuning covers the controller
+    tuned = load_tuned_gains(ROOT / TUNED_GAINS_FILE).get(controller, {})
+    assert summary["gains"].startswith("tuned"), summary["gains"]
+    flat = flatten(to_mapping(params))
+    assert all(flat[k] == v for k, v in tuned.items()), (tuned, flat)
     offline = run_closed_loop(params)
     n = len(offline.series["t_s"])
 

@@ -71,6 +71,12 @@ from elhs_core.params import (
     from_mapping,
 )
 from elhs_core.trajectories import TRAJECTORY_NAMES
+from elhs_lab.experiments import (
+    TUNED_GAINS_FILE,
+    GainSet,
+    choose_gain_set,
+    gain_values,
+)
 from elhs_lab.revision import git_revision
 from elhs_lab.stalls import HostSampler, StallCause, host_report, stalls_of
 
@@ -710,7 +716,14 @@ def _ros_value(value: Any) -> str:
     return repr(value)
 
 
+def resolve_gain_set(args: argparse.Namespace) -> GainSet | None:
+    """The gain set of this run (:func:`elhs_lab.experiments.choose_gain_set`)."""
+    return choose_gain_set(args.gains, args.preset, bool(args.params))
+
+
 def build_params(args: argparse.Namespace) -> SuiteParams:
+    """The preset's file (or ``--params``), the gain set's values for the controller,
+    then ``--set``: the run's complete parameter set."""
     root = workspace_root()
     path = Path(args.params) if args.params else root / "config" / f"{args.preset}.yaml"
     mapping = load_params_file(path)
@@ -718,8 +731,31 @@ def build_params(args: argparse.Namespace) -> SuiteParams:
     mapping["controller.name"] = args.controller or default_controller(args.trajectory)
     mapping["trajectory.name"] = args.trajectory
     mapping["loop.duration_s"] = args.duration
+    gain_set = resolve_gain_set(args)
+    if gain_set is not None:
+        mapping.update(
+            gain_values(
+                str(mapping["controller.name"]),
+                gain_set,
+                str(mapping["preset"]),
+                root / TUNED_GAINS_FILE,
+            )
+        )
     mapping.update(parse_set(args.set))
     return from_mapping(mapping)
+
+
+def gains_line(args: argparse.Namespace, params: SuiteParams) -> str:
+    """Which gains the run uses, for the operator."""
+    gain_set = resolve_gain_set(args)
+    name = params.controller.name
+    if gain_set is None:
+        return f"gains of {args.params}"
+    if gain_set is GainSet.PAPER:
+        return f"paper ({params.preset} preset's values for {name})"
+    if not gain_values(name, gain_set, params.preset, workspace_root() / TUNED_GAINS_FILE):
+        return f"tuned: none for {name} in {TUNED_GAINS_FILE}, the preset's values"
+    return f"tuned ({TUNED_GAINS_FILE}, {name})"
 
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_PARAMETER, EXIT_DIVERGED, EXIT_SAFETY, EXIT_INTRUDER = range(6)
@@ -828,6 +864,11 @@ def make_parser() -> argparse.ArgumentParser:
     parser.add_argument("--mode", default="lockstep", choices=MODES)
     parser.add_argument("--preset", default="bench", choices=PRESETS)
     parser.add_argument("--params", help="core parameter file (default config/<preset>.yaml)")
+    parser.add_argument(
+        "--gains",
+        help="tuned (config/tuned_gains.yaml) or paper (the preset's values, Table 2); "
+        "default: paper with --preset paper, else tuned; with --params: the file's",
+    )
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     parser.add_argument("--node-set", action="append", default=[], metavar="KEY=VALUE")
     parser.add_argument(
@@ -880,10 +921,12 @@ def run(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
         rt_priority=rt_priority,
         plant=args.plant,
     )
+    gains = gains_line(args, params)
     if not args.quiet:
         print(
             f"run: {params.controller.name} on {params.trajectory.name}, "
-            f"{params.loop.duration_s:g} s, {args.mode}, preset {params.preset} -> {run_dir}/",
+            f"{params.loop.duration_s:g} s, {args.mode}, preset {params.preset}, "
+            f"gains {gains} -> {run_dir}/",
             flush=True,
         )
     if rt_note:
@@ -923,6 +966,7 @@ def run(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
         "timing": timing_stats(suite.stats_path(suite.plant_node)),
         "host": suite.host_report(),
         "plant_kind": args.plant,
+        "gains": gains,
     }
     summary = summarize(run_dir, extra)
     reasons = exit_reasons(summary, args.mode)

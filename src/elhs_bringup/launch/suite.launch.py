@@ -3,12 +3,14 @@
     ros2 launch elhs_bringup suite.launch.py
     ros2 launch elhs_bringup suite.launch.py preset:=paper controller:=pid \
         trajectory:=square mode:=realtime compose:=control
+    ros2 launch elhs_bringup suite.launch.py controller:=pidff gains:=paper
 
 The same executables and parameter files as ``make run`` (``python -m
 elhs_bringup.run``): ``config/<preset>.yaml`` (core sections) and ``config/nodes.yaml``
-(node sections), namespace ``/elhs``. Differences: the plant starts by itself once its
-endpoints are matched (``plant_sim.autostart``), and nothing computes the summary at
-the end; run ``python -m elhs_lab.summary runs/<run>`` on the bag afterwards.
+(node sections), namespace ``/elhs``, the gains of ``make run`` (``gains:=``).
+Differences: the plant starts by itself once its endpoints are matched
+(``plant_sim.autostart``), and nothing computes the summary at the end; run
+``python -m elhs_lab.summary runs/<run>`` on the bag afterwards.
 
 For a run spread over hosts, start only some of the nodes on each host with
 ``nodes:=plant_sim`` / ``nodes:=edo,controller,recorder`` and the same
@@ -28,6 +30,8 @@ from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
+
+from elhs_lab.experiments import choose_gain_set, gain_values
 
 ALL_NODES = ("plant_sim", "edo", "controller", "recorder")
 
@@ -56,12 +60,17 @@ def _nodes(context, *args, **kwargs):
         raise RuntimeError(
             f"compose:={compose}: none, control or all (all with mode:=realtime only)"
         )
+    controller = LaunchConfiguration("controller").perform(context)
     overrides = {
         "mode": mode,
-        "controller.name": LaunchConfiguration("controller").perform(context),
+        "controller.name": controller,
         "trajectory.name": LaunchConfiguration("trajectory").perform(context),
         "loop.duration_s": float(LaunchConfiguration("duration").perform(context)),
     }
+    # the same gains as make run: tuned on the bench preset, the preset's on paper
+    gain_set = choose_gain_set(LaunchConfiguration("gains").perform(context), preset, False)
+    if gain_set is not None:
+        overrides.update(gain_values(controller, gain_set, preset, cfg / "tuned_gains.yaml"))
     params = [str(cfg / f"{preset}.yaml"), str(cfg / "nodes.yaml"), overrides]
     programs = [("elhs_bringup", "recorder", "recorder")]
     if compose == "all":
@@ -99,6 +108,7 @@ def generate_launch_description() -> LaunchDescription:
         ("controller", "gismc_ppc", "controller.name (see elhs_core.params.CONTROLLER_NAMES)"),
         ("trajectory", "sine", "trajectory.name: square, sine, eq38, chirp, pulse, constant"),
         ("duration", "10.0", "loop.duration_s: seconds of samples the plant runs"),
+        ("gains", "", "tuned | paper (empty: paper on preset paper, else tuned)"),
         ("mode", "lockstep", "lockstep | realtime"),
         ("compose", "", "none | control | all (empty: all in realtime, none in lockstep)"),
         ("namespace", "/elhs", "namespace of every node and topic"),

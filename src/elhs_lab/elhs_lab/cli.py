@@ -34,6 +34,7 @@ from elhs_core.params import (
     to_mapping,
 )
 from elhs_core.trajectories import TRAJECTORY_NAMES
+from elhs_lab.experiments import TUNED_GAINS_FILE, choose_gain_set, gain_values
 
 __all__ = ["main"]
 
@@ -54,6 +55,11 @@ def build_params(args: argparse.Namespace) -> SuiteParams:
     ):
         if value is not None:
             mapping[key] = value
+    preset = str(mapping.get("preset", "bench"))
+    gain_set = choose_gain_set(args.gains, preset, args.params is not None)
+    if gain_set is not None:
+        name = str(mapping.get("controller.name", from_mapping(mapping).controller.name))
+        mapping.update(gain_values(name, gain_set, preset, TUNED_GAINS_FILE))
     mapping.update(parse_set(args.set))
     return from_mapping(mapping)
 
@@ -75,9 +81,11 @@ def cmd_sim(args: argparse.Namespace) -> int:
     params = build_params(args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    gain_set = choose_gain_set(args.gains, params.preset, args.params is not None)
+    gains = gain_set.value if gain_set is not None else f"of {args.params}"
     print(
         f"sim: controller={params.controller.name} trajectory={params.trajectory.name} "
-        f"preset={params.preset} duration={params.loop.duration_s:g} s -> {out}/"
+        f"preset={params.preset} gains={gains} duration={params.loop.duration_s:g} s -> {out}/"
     )
     result = run_closed_loop(params, progress=None if args.quiet else _progress)
     if not args.quiet:
@@ -89,6 +97,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
         "controller": params.controller.name,
         "trajectory": params.trajectory.name,
         "preset": params.preset,
+        "gains": gains,
         "duration_s": params.loop.duration_s,
         "metrics": metrics,
         "wall_time_s": result.wall_time_s,
@@ -175,6 +184,11 @@ def make_parser() -> argparse.ArgumentParser:
     sim.add_argument("--duration", type=float, help="seconds of simulated time")
     sim.add_argument("--preset", choices=PRESETS)
     sim.add_argument("--params", help="YAML parameter file (plain or ros__parameters)")
+    sim.add_argument(
+        "--gains",
+        help="tuned (config/tuned_gains.yaml) or paper (the preset's values); default: "
+        "paper with --preset paper, else tuned; with --params: the file's",
+    )
     sim.add_argument(
         "--set",
         action="append",

@@ -39,6 +39,7 @@ from elhs_core.params import SuiteParams, flatten, from_mapping
 from elhs_core.sample_gate import Admission, SampleGate
 from elhs_lab.analyze import analyze_run, load_run, report, write_json
 from elhs_lab.bagtable import BagError
+from elhs_lab.experiments import GAIN_SETS, TUNED_GAINS_FILE, GainSet, choose_gain_set, gain_values
 from elhs_lab.run_record import Run
 
 __all__ = ["OpenLoop", "main", "open_loop", "simulate", "verify"]
@@ -261,14 +262,34 @@ def _command_metrics(t: F64, u: F64, flags: npt.NDArray[np.int64], dt_s: float) 
     }
 
 
+def _apply_gains(mapping: dict[str, Any], args: argparse.Namespace, recorded: str) -> str:
+    """Put the re-run's controller on its gain set (``--gains``; default: the recorded
+    gains for the recorded controller, else the preset's default set, as ``make run``);
+    what it used, for the operator."""
+    name = str(mapping["controller.name"])
+    preset = str(mapping.get("preset", "bench"))
+    choice = args.gains or ("recorded" if name == recorded else None)
+    if choice == "recorded":
+        return f"recorded in the bag ({name})"
+    gain_set = choose_gain_set(choice, preset, from_file=False)
+    assert gain_set is not None
+    values = gain_values(name, gain_set, preset, TUNED_GAINS_FILE)
+    mapping.update(values)
+    if gain_set is GainSet.TUNED and not values:
+        return f"tuned: none for {name} in {TUNED_GAINS_FILE}, the preset's values"
+    return f"{gain_set.value} ({name})"
+
+
 def _rerun(args: argparse.Namespace) -> int:
     run = load_run(args.bag)
     analyze_run(run)
     mapping = flatten(_tree_of(run.params))
     if args.controller:
         mapping["controller.name"] = args.controller
+    gains = _apply_gains(mapping, args, run.params.controller.name)
     mapping.update(parse_set(args.set))
     params = from_mapping(mapping)
+    print(f"rerun: gains {gains}")
     ol = open_loop(run, params)
     cmd = run.streams.get("command")
     dt_s = run.params.loop.period_s
@@ -352,6 +373,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     rer.add_argument("bag", type=Path)
     rer.add_argument("--controller", help="controller.name (default: the recorded one)")
     rer.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    rer.add_argument(
+        "--gains",
+        choices=("recorded", *GAIN_SETS),
+        help="recorded (the bag's), tuned (config/tuned_gains.yaml) or paper (the preset's); "
+        "default: recorded for the recorded controller, else as make run",
+    )
     rer.add_argument("--closed-loop", action="store_true", help="also simulate it closed loop")
     rer.add_argument("--out", type=Path, help="output folder (default: BAG/rerun)")
     args = parser.parse_args(argv)

@@ -179,6 +179,7 @@ def format_summary(s: dict[str, Any]) -> str:
     lines = [
         f"run: {s.get('controller')} on {s.get('trajectory')}, preset {s.get('preset')}, "
         f"{s.get('mode')}, {s.get('duration_s', 0):g} s ({s.get('samples')} samples)",
+        *([f"  gains                {s['gains']}"] if s.get("gains") else []),
         f"  RMSE                 {num('rmse_mm', 'mm')}",
         f"  max |e|              {num('max_abs_error_mm', 'mm')}",
         f"  mean |e|             {num('mean_abs_error_mm', 'mm')}",
