@@ -18,7 +18,7 @@ TRAJECTORY ?= sine
 DURATION ?= 10
 PRESET ?= bench
 OUT ?= results/sim
-MODE ?= lockstep
+MODE ?=
 PLANT ?= sim
 RUNS ?= runs
 
@@ -29,7 +29,8 @@ BUILD_INPUTS := $(shell scripts/build_inputs.sh)
 SIM_ARGS = $(if $(CONTROLLER),--controller $(CONTROLLER)) --trajectory $(TRAJECTORY) --duration $(DURATION) \
 	--preset $(PRESET) --out $(OUT) $(if $(PARAMS),--params $(PARAMS))
 RUN_ARGS = $(if $(CONTROLLER),--controller $(CONTROLLER)) --trajectory $(TRAJECTORY) --duration $(DURATION) \
-	--preset $(PRESET) --mode $(MODE) --out $(RUNS) $(if $(COMPOSE),--compose $(COMPOSE)) --plant $(PLANT) \
+	--preset $(PRESET) $(if $(MODE),--mode $(MODE)) --out $(RUNS) $(if $(COMPOSE),--compose $(COMPOSE)) \
+	--plant $(PLANT) $(if $(RIG),--rig $(RIG)) $(if $(ARM),--arm $(ARM)) \
 	$(if $(PARAMS),--params $(PARAMS)) $(if $(GAINS),--gains $(GAINS))
 
 .PHONY: help setup run sim test lint bench profile tune compare analyze lock clean distclean
@@ -39,10 +40,12 @@ help:
 	@echo "make sim     offline closed-loop simulation (CONTROLLER=gismc_ppc, pid on the excitation,"
 	@echo "             TRAJECTORY=$(TRAJECTORY) DURATION=$(DURATION) PRESET=$(PRESET) OUT=$(OUT))"
 	@echo "make run     the ROS node suite, one run recorded to MCAP (CONTROLLER as for sim,"
-	@echo "             TRAJECTORY, DURATION, PRESET, MODE=$(MODE)|realtime, RUNS=$(RUNS),"
-	@echo "             COMPOSE=none|control|all (default: all in realtime, none in lockstep),"
-	@echo "             PLANT=sim|can|canopen: the simulated cylinder, or the bench emulator over CAN,"
-	@echo "             its valve a DAQ output or a CiA 408 device; PARAMS=file;"
+	@echo "             TRAJECTORY, DURATION, PRESET, MODE=lockstep|realtime (default: lockstep,"
+	@echo "             realtime on a rig), RUNS=$(RUNS), COMPOSE=none|control|all (default: all"
+	@echo "             in realtime, none in lockstep), PLANT=sim|emulator|canopen|rig: the simulated"
+	@echo "             cylinder, the bench emulator over CAN (PLANT=can too; its valve a DAQ output"
+	@echo "             or a CiA 408 device), or the real rig of RIG=config/rigs/<rig>.yaml, armed"
+	@echo "             when the operator confirms or ARM=yes; PARAMS=file;"
 	@echo "             GAINS=tuned|paper: config/tuned_gains.yaml (default) or Table 2's)"
 	@echo "make lint    ruff check, ruff format --check, mypy (strict) on elhs_core and the ROS packages"
 	@echo "make test    lint, then pytest tests/"

@@ -28,6 +28,7 @@
       flush_period_s: 0.25
       drain_timeout_s: 3.0
       git_revision: ''
+      rig_file: ''
       discover_topics: true
     bridge:
       interface: virtual

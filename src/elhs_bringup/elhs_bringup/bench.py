@@ -58,7 +58,8 @@ from pathlib import Path
 from typing import Any
 
 from elhs_bringup.bench_analysis import bench_analysis
-from elhs_bringup.run import COMPOSE, make_parser, run, workspace_root
+from elhs_bringup.layout import COMPOSE
+from elhs_bringup.run import make_parser, run, workspace_root
 from elhs_core.metrics import percentile
 from elhs_lab import benchreport
 from elhs_lab.revision import git_revision

@@ -33,7 +33,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from elhs_bringup.run import COMPOSE, workspace_root
+from elhs_bringup.layout import COMPOSE
+from elhs_bringup.run import workspace_root
 from elhs_lab.revision import git_revision
 
 __all__ = ["CATEGORIES", "categorize", "main"]

@@ -9,7 +9,8 @@ publishers' depth, so it is compatible with every publisher of the suite.
 The bag goes to ``recorder.bag_dir``, or when that is empty to
 ``<recorder.output_dir>/<UTC time>_<controller>_<trajectory>/``. MCAP metadata
 record ``elhs_run``: the full parameter set (YAML, ``ros__parameters`` form), the
-git revision, the preset, controller, trajectory and mode. The current chunk is
+git revision, the preset, controller, trajectory and mode; on a rig, record
+``elhs_rig`` holds the rig file (``recorder.rig_file``) as read. The current chunk is
 closed and the file flushed every ``recorder.flush_period_s`` (at most 0.5 s).
 
 On SIGINT/SIGTERM it keeps receiving until no message came for 0.3 s (at most
@@ -89,6 +90,10 @@ class RecorderNode(ElhsNode):
                 "created_utc": dt.datetime.now(dt.UTC).isoformat(),
             },
         )
+        rig_file = str(self.cfg.value("recorder.rig_file"))
+        if rig_file:  # the rig as the run saw it, beside the parameters
+            text = Path(rig_file).read_text()
+            self.bag.add_metadata("elhs_rig", {"path": rig_file, "text": text})
         self.bag.flush()
         self.flush_period_s = float(self.cfg.value("recorder.flush_period_s"))
         self._next_flush = time.monotonic() + self.flush_period_s

@@ -47,6 +47,7 @@ simulated cylinder pauses over either.
 from __future__ import annotations
 
 import argparse
+import enum
 import json
 import os
 import signal
@@ -58,6 +59,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NoReturn
 
+from elhs_bringup.layout import (
+    COMPOSE,
+    EMULATOR,
+    PLANT_NAMES,
+    PROGRAMS,
+    PlantKind,
+    layout_for,
+)
 from elhs_bringup.recorder import params_yaml, run_folder_name
 from elhs_core.errors import ParameterError
 from elhs_core.metrics import percentile
@@ -70,6 +79,7 @@ from elhs_core.params import (
     default_controller,
     from_mapping,
 )
+from elhs_core.rig import Rig, load_rig, rig_params
 from elhs_core.trajectories import TRAJECTORY_NAMES
 from elhs_lab.experiments import (
     TUNED_GAINS_FILE,
@@ -106,62 +116,6 @@ def executable(package: str, name: str, module: str) -> list[str]:
     except Exception:
         pass
     return [sys.executable, "-m", module]
-
-
-PROGRAMS = {
-    "recorder": ("elhs_bringup", "recorder", "elhs_bringup.recorder", ("recorder",)),
-    "edo": ("elhs_controller", "edo", "elhs_controller.edo_node", ("edo",)),
-    "controller": (
-        "elhs_controller",
-        "controller",
-        "elhs_controller.controller_node",
-        ("controller",),
-    ),
-    "edo_controller": (
-        "elhs_controller",
-        "edo_controller",
-        "elhs_controller.composed",
-        ("edo", "controller"),
-    ),
-    "plant_sim": ("elhs_plant_sim", "plant_sim", "elhs_plant_sim.plant_node", ("plant_sim",)),
-    "critical_path_sim": (
-        "elhs_bringup",
-        "critical_path_sim",
-        "elhs_bringup.critical_sim",
-        ("plant_sim", "edo", "controller"),
-    ),
-    "critical_path_can": (
-        "elhs_bringup",
-        "critical_path_can",
-        "elhs_bringup.critical_can",
-        ("daq_bridge", "edo", "controller"),
-    ),
-    "daq_bridge": (
-        "elhs_daq_bridge",
-        "daq_bridge",
-        "elhs_daq_bridge.bridge_node",
-        ("daq_bridge",),
-    ),
-}
-EMULATOR = "emulator"  # the bench behind the bus (not a ROS node): PLANT=can
-PLANTS = ("sim", "can", "canopen")
-COMPOSE = ("none", "control", "all")
-
-
-def default_compose(mode: str) -> str:
-    """The process layout a run gets when ``--compose`` is not given."""
-    return "all" if mode == "realtime" else "none"
-
-
-def check_compose(compose: str, mode: str) -> None:
-    if compose not in COMPOSE:
-        raise ParameterError("--compose", compose, f"one of {', '.join(COMPOSE)}")
-    if compose == "all" and mode != "realtime":
-        raise ParameterError(
-            "--compose",
-            compose,
-            "'all' runs in realtime only (in lockstep use none or control)",
-        )
 
 
 DEFAULT_RT_PRIORITY = 20
@@ -226,6 +180,16 @@ def free_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         sock.bind(("127.0.0.1", 0))
         return int(sock.getsockname()[1])
+
+
+class ArmPolicy(enum.Enum):
+    """Who arms the bridge: the run (``auto``: the emulator, a simulated bench), the
+    operator's confirmation (``ask``) or the operator's ``--arm yes``. A rig never
+    arms ``auto``."""
+
+    AUTO = "auto"
+    ASK = "ask"
+    YES = "yes"
 
 
 @dataclass
@@ -316,17 +280,24 @@ class Suite:
         env: dict[str, str] | None = None,
         rt_priority: int = 0,
         plant: str = "sim",
+        rig: Rig | None = None,
+        arm: ArmPolicy = ArmPolicy.AUTO,
     ) -> None:
         self.params = params
         self.plant = plant
-        self.plant_node = "plant_sim" if plant == "sim" else "daq_bridge"
-        self.over_can = plant in ("can", "canopen")
+        self.layout = layout_for(plant, compose, mode)
+        if (self.layout.plant is PlantKind.RIG) != (rig is not None):
+            raise ParameterError("--rig", rig and str(rig.path), "given with --plant rig only")
+        self.rig = rig
+        self.arm_policy = arm
+        self.plant_node = self.layout.plant_node
+        self.over_can = self.layout.over_can
         # the bridge's and the emulator's UDP ports on 127.0.0.1 (elhs_daq_bridge.udp_bus)
-        self.can_ports = (free_port(), free_port()) if self.over_can else (0, 0)
+        emulated = self.layout.plant is PlantKind.EMULATOR
+        self.can_ports = (free_port(), free_port()) if emulated else (0, 0)
         self.run_dir = run_dir
         self.mode = mode
-        self.compose = default_compose(mode) if compose is None else compose
-        check_compose(self.compose, mode)
+        self.compose = self.layout.compose
         self.node_params = dict(node_params or {})
         self.env = dict(os.environ if env is None else env)
         self.env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -346,28 +317,18 @@ class Suite:
 
     # -- processes ----------------------------------------------------------------------
     def programs(self) -> list[str]:
-        if self.compose == "all":
-            critical = "critical_path_can" if self.over_can else "critical_path_sim"
-            return ["recorder", *([EMULATOR] if self.over_can else []), critical]
-        control = ["edo_controller"] if self.compose == "control" else ["edo", "controller"]
-        if self.over_can:
-            return ["recorder", *control, EMULATOR, "daq_bridge"]
-        return ["recorder", *control, "plant_sim"]
+        return self.layout.programs()
 
     def node_names(self) -> list[str]:
-        out: list[str] = []
-        for prog in self.programs():
-            if prog != EMULATOR:
-                out.extend(PROGRAMS[prog][3])
-        return out
+        return self.layout.node_names()
 
     def program_of(self, node: str) -> str:
-        return next(p for p in self.programs() if p != EMULATOR and node in PROGRAMS[p][3])
+        return self.layout.program_of(node)
 
     def stats_path(self, node: str) -> Path:
         """The stats file a node writes (``<program>.<node>.json`` when composed)."""
         prog = self.program_of(node)
-        stem = prog if len(PROGRAMS[prog][3]) == 1 else f"{prog}.{node}"
+        stem = prog if len(PROGRAMS[prog].nodes) == 1 else f"{prog}.{node}"
         return self.run_dir / "stats" / f"{stem}.json"
 
     def emulator_command(self) -> list[str]:
@@ -388,7 +349,7 @@ class Suite:
             str(run / "stats" / "emulator_truth.npz"),
             "--ready-file",
             str(run / "stats" / "emulator.ready"),
-            *(["--valve", "canopen"] if self.plant == "canopen" else []),
+            *(["--valve", "canopen"] if self.layout.valve == "canopen" else []),
             *[
                 a
                 for k, v in self.node_params.items()
@@ -400,7 +361,7 @@ class Suite:
     def command(self, prog: str) -> list[str]:
         if prog == EMULATOR:
             return self.emulator_command()
-        package, exe, module, _ = PROGRAMS[prog]
+        program = PROGRAMS[prog]
         run = self.run_dir
         overrides: dict[str, Any] = {
             "mode": self.mode,
@@ -410,18 +371,23 @@ class Suite:
             "recorder.bag_dir": str(run),
             "recorder.git_revision": self.git_rev,
         }
-        if self.over_can:
+        if self.rig is not None:  # the bus, calibration, trips and watchdogs of the rig
             overrides["state_source"] = "daq_bridge"
-            overrides["bridge.backend"] = "canopen" if self.plant == "canopen" else "daq"
+            overrides.update(self.rig.bridge)
+            overrides["recorder.rig_file"] = str(self.rig.path.resolve())
+        elif self.over_can:
+            overrides["state_source"] = "daq_bridge"
+            overrides["bridge.backend"] = self.layout.valve
             overrides["bridge.interface"] = "udp"
             overrides["bridge.channel"] = f"{self.can_ports[0]}>{self.can_ports[1]}"
+        if self.over_can:
             overrides["bridge.autostart"] = False
             overrides["bridge.stop_after_samples"] = round(
                 self.params.loop.duration_s * self.params.loop.rate_hz
             )
         overrides.update(self.node_params)
         args = [
-            *executable(package, exe, module),
+            *executable(program.package, program.executable, program.module),
             "--ros-args",
             "-r",
             f"__ns:={NAMESPACE}",
@@ -536,9 +502,42 @@ class Suite:
         self.t_started = time.monotonic()
         if self.over_can:  # publish samples, then arm as an operator would
             self.monitor.trigger("daq_bridge/start")
+            if self.rig is not None:
+                self._confirm_arm()
             self._arm()
         else:
             self.monitor.trigger("plant_sim/start")
+
+    def pre_arm_lines(self) -> list[str]:
+        """What the bridge reports before arming (its /diagnostics), for the operator."""
+        assert self.monitor is not None
+        self.monitor.spin(0.6)  # one diagnostics period of the run's nodes
+        values = self.monitor.health.get(f"{NAMESPACE}/daq_bridge")
+        if values is None:
+            return ["daq_bridge: no diagnostics yet"]
+        lines = [f"daq_bridge: {values.message}"]
+        lines += [f"  {k}: {v}" for k, v in sorted(values.values.items())]
+        return lines
+
+    def _confirm_arm(self) -> None:
+        """On a rig the run never arms by itself: the operator confirms in the terminal,
+        or gave ``--arm yes`` (``ARM=yes``)."""
+        assert self.rig is not None
+        print(f"run: rig {self.rig.name} ({self.rig.path}): before arming", flush=True)
+        for line in self.pre_arm_lines():
+            print(f"run:   {line}", flush=True)
+        if self.arm_policy is ArmPolicy.YES:
+            print("run: arming (--arm yes)", flush=True)
+            return
+        if self.arm_policy is ArmPolicy.ASK and sys.stdin.isatty():
+            answer = input("run: arm the valve of this rig? type yes to arm: ")
+            if answer.strip() == "yes":
+                return
+            raise RuntimeError(f"not armed: the operator answered {answer.strip()!r}")
+        raise RuntimeError(
+            "not armed: a rig arms only when the operator confirms in a terminal or gives "
+            "--arm yes (ARM=yes)"
+        )
 
     def _arm(self, timeout_s: float = 5.0) -> None:
         """Arm the bridge; a refusal for stale sensor frames is retried (the bench may
@@ -721,9 +720,21 @@ def resolve_gain_set(args: argparse.Namespace) -> GainSet | None:
     return choose_gain_set(args.gains, args.preset, bool(args.params))
 
 
-def build_params(args: argparse.Namespace) -> SuiteParams:
+def build_params(args: argparse.Namespace, rig: Rig | None = None) -> SuiteParams:
     """The preset's file (or ``--params``), the gain set's values for the controller,
-    then ``--set``: the run's complete parameter set."""
+    then ``--set``: the run's complete parameter set. On a rig: the rig file's model,
+    limits and gains (:func:`elhs_core.rig.rig_params`), then ``--set``."""
+    if rig is not None:
+        if args.gains or args.params:
+            flag = "--gains" if args.gains else "--params"
+            raise ParameterError(flag, args.gains or args.params, "not with a rig: the rig file's")
+        run = {
+            "controller.name": args.controller or rig.controller,
+            "trajectory.name": args.trajectory,
+            "loop.duration_s": args.duration,
+            **parse_set(args.set),
+        }
+        return rig_params(rig, run)
     root = workspace_root()
     path = Path(args.params) if args.params else root / "config" / f"{args.preset}.yaml"
     mapping = load_params_file(path)
@@ -745,8 +756,10 @@ def build_params(args: argparse.Namespace) -> SuiteParams:
     return from_mapping(mapping)
 
 
-def gains_line(args: argparse.Namespace, params: SuiteParams) -> str:
+def gains_line(args: argparse.Namespace, params: SuiteParams, rig: Rig | None = None) -> str:
     """Which gains the run uses, for the operator."""
+    if rig is not None:
+        return f"of the rig file {rig.path} ({params.controller.name})"
     gain_set = resolve_gain_set(args)
     name = params.controller.name
     if gain_set is None:
@@ -861,7 +874,9 @@ def make_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--trajectory", default="sine", choices=TRAJECTORY_NAMES)
     parser.add_argument("--duration", type=float, default=10.0, help="seconds of sim time")
-    parser.add_argument("--mode", default="lockstep", choices=MODES)
+    parser.add_argument(
+        "--mode", choices=MODES, help="default: lockstep; realtime with --plant rig"
+    )
     parser.add_argument("--preset", default="bench", choices=PRESETS)
     parser.add_argument("--params", help="core parameter file (default config/<preset>.yaml)")
     parser.add_argument(
@@ -881,9 +896,18 @@ def make_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--plant",
         default="sim",
-        choices=PLANTS,
-        help="sim: plant_sim; can: the bench emulator behind CAN frames and daq_bridge; "
-        "canopen: the same with the CiA 408 valve",
+        choices=PLANT_NAMES,
+        help="sim: plant_sim; emulator (or can): the bench emulator behind CAN frames and "
+        "daq_bridge; canopen: the same with the CiA 408 valve; rig: the bridge on the bus "
+        "of --rig FILE, nothing else (realtime only)",
+    )
+    parser.add_argument("--rig", help="the rig file of --plant rig (config/rigs/example.yaml)")
+    parser.add_argument(
+        "--arm",
+        default=ArmPolicy.ASK.value,
+        choices=(ArmPolicy.ASK.value, ArmPolicy.YES.value),
+        help="on a rig: ask (the operator confirms in the terminal; the default) or yes "
+        "(arm after the pre-arm checks without asking)",
     )
     parser.add_argument(
         "--rt-priority",
@@ -901,11 +925,22 @@ def make_parser() -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
     from elhs_lab.summary import format_summary, summarize
 
-    params = build_params(args)
+    if args.mode is None:
+        args.mode = "realtime" if args.plant == "rig" else "lockstep"
+    layout = layout_for(args.plant, args.compose, args.mode)  # before anything starts
+    if (layout.plant is PlantKind.RIG) != bool(args.rig):
+        raise ParameterError(
+            "--rig",
+            args.rig or "",
+            "a rig file is needed with --plant rig"
+            if args.rig is None
+            else "given with --plant rig only",
+        )
+    rig = load_rig(Path(args.rig)) if args.rig else None
+    params = build_params(args, rig)
     node_params = parse_set(args.node_set)
     check_node_overrides(node_params)  # before anything starts: exit 2, no run folder
-    compose = default_compose(args.mode) if args.compose is None else args.compose
-    check_compose(compose, args.mode)
+    compose = layout.compose
     rt_priority, rt_note = resolve_rt_priority(args.rt_priority, args.mode, compose)
     run_dir = Path(args.out) / run_folder_name(params.controller.name, params.trajectory.name)
     n = 1
@@ -920,8 +955,10 @@ def run(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
         node_params,
         rt_priority=rt_priority,
         plant=args.plant,
+        rig=rig,
+        arm=ArmPolicy(args.arm),
     )
-    gains = gains_line(args, params)
+    gains = gains_line(args, params, rig)
     if not args.quiet:
         print(
             f"run: {params.controller.name} on {params.trajectory.name}, "
@@ -967,6 +1004,7 @@ def run(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
         "host": suite.host_report(),
         "plant_kind": args.plant,
         "gains": gains,
+        "rig": {"name": rig.name, "file": str(rig.path)} if rig is not None else None,
     }
     summary = summarize(run_dir, extra)
     reasons = exit_reasons(summary, args.mode)

@@ -147,6 +147,9 @@ class RecorderParams:
         le=60.0,
     )
     git_revision: str = param("", "git revision for the bag's metadata (empty: ask git)")
+    rig_file: str = param(
+        "", "the run's rig file: recorded in the bag's metadata (elhs_rig); empty: none"
+    )
     discover_topics: bool = param(True, "also record topics that appear later in the namespace")
 
     def __post_init__(self) -> None:
