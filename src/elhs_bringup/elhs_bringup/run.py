@@ -182,6 +182,11 @@ def free_port() -> int:
         return int(sock.getsockname()[1])
 
 
+START_TIMEOUT_S = 60.0
+"""How long a program may take to open its bag or bus: a loaded 2-core machine took more
+than 15 s for the emulator's start (imports and the plant kernel's first load)."""
+
+
 class ArmPolicy(enum.Enum):
     """Who arms the bridge: the run (``auto``: the emulator, a simulated bench), the
     operator's confirmation (``ask``) or the operator's ``--arm yes``. A rig never
@@ -418,9 +423,9 @@ class Suite:
             )
             log.close()
             if prog == "recorder":
-                self._wait_bag_open(15.0)
+                self._wait_bag_open(START_TIMEOUT_S)
             if prog == EMULATOR:
-                self._wait_file(run / "stats" / "emulator.ready", 15.0, "the emulator")
+                self._wait_file(run / "stats" / "emulator.ready", START_TIMEOUT_S, "the emulator")
 
     def _wait_file(self, path: Path, timeout_s: float, what: str) -> None:
         end = time.monotonic() + timeout_s
@@ -429,7 +434,7 @@ class Suite:
                 return
             self.check_alive()
             time.sleep(0.05)
-        raise RuntimeError(f"{what} did not start")
+        raise RuntimeError(f"{what} did not start within {timeout_s:g} s")
 
     def _wait_bag_open(self, timeout_s: float) -> None:
         end = time.monotonic() + timeout_s

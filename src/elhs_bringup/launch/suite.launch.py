@@ -4,6 +4,15 @@
     ros2 launch elhs_bringup suite.launch.py preset:=paper controller:=pid \
         trajectory:=square mode:=realtime compose:=control
     ros2 launch elhs_bringup suite.launch.py controller:=pidff gains:=paper
+    ros2 launch elhs_bringup suite.launch.py plant:=rig rig:=config/rigs/<rig>.yaml
+
+The processes come from :mod:`elhs_bringup.layout`, as ``make run``'s: ``plant:=sim``
+(default), ``emulator`` (the bench emulator on the loopback UDP bus; ``can`` too,
+``canopen`` with the CiA 408 valve) or ``rig`` (the bridge on the bus the rig file
+names, the recorder, nothing else; real time only; the rig file's model, limits and
+gains). The bridge publishes the sensors once matched and never arms by itself: the
+operator arms it (``ros2 service call /elhs/daq_bridge/arm std_srvs/srv/Trigger``,
+docs/bridge.md).
 
 The same executables and parameter files as ``make run`` (``python -m
 elhs_bringup.run``): ``config/<preset>.yaml`` (core sections) and ``config/nodes.yaml``
@@ -24,16 +33,21 @@ hand-over, real time only); empty: ``all`` in real time, ``none`` in lockstep.
 from __future__ import annotations
 
 import os
+import socket
+import sys
 from pathlib import Path
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.actions import DeclareLaunchArgument, ExecuteProcess, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from elhs_bringup.layout import PlantKind, layout_for
+from elhs_core.params import flatten, to_mapping
+from elhs_core.rig import load_rig, rig_params
 from elhs_lab.experiments import choose_gain_set, gain_values
 
-ALL_NODES = ("plant_sim", "edo", "controller", "recorder")
+ALL_NODES = ("plant_sim", "daq_bridge", "edo", "controller", "recorder")
 
 
 def _config_dir() -> Path:
@@ -47,69 +61,100 @@ def _config_dir() -> Path:
     return Path.cwd() / "config"
 
 
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
 def _nodes(context, *args, **kwargs):
     cfg = Path(LaunchConfiguration("config_dir").perform(context) or _config_dir())
     preset = LaunchConfiguration("preset").perform(context)
     namespace = LaunchConfiguration("namespace").perform(context)
-    wanted = LaunchConfiguration("nodes").perform(context).split(",")
-    mode = LaunchConfiguration("mode").perform(context)
-    compose = LaunchConfiguration("compose").perform(context).lower()
-    if not compose:
-        compose = "all" if mode == "realtime" else "none"
-    if compose not in ("none", "control", "all") or (compose == "all" and mode != "realtime"):
-        raise RuntimeError(
-            f"compose:={compose}: none, control or all (all with mode:=realtime only)"
-        )
+    wanted = set(LaunchConfiguration("nodes").perform(context).split(","))
+    plant = LaunchConfiguration("plant").perform(context)
+    mode = LaunchConfiguration("mode").perform(context) or (
+        "realtime" if plant == "rig" else "lockstep"
+    )
+    compose = LaunchConfiguration("compose").perform(context).lower() or None
+    rig_path = LaunchConfiguration("rig").perform(context)
+    # the processes, and every refusal, from the same description as make run
+    layout = layout_for(plant, compose, mode)
+    if (layout.plant is PlantKind.RIG) != bool(rig_path):
+        raise RuntimeError("rig:=FILE is needed with plant:=rig, and only there")
     controller = LaunchConfiguration("controller").perform(context)
-    overrides = {
-        "mode": mode,
-        "controller.name": controller,
+    run = {
         "trajectory.name": LaunchConfiguration("trajectory").perform(context),
         "loop.duration_s": float(LaunchConfiguration("duration").perform(context)),
     }
-    # the same gains as make run: tuned on the bench preset, the preset's on paper
-    gain_set = choose_gain_set(LaunchConfiguration("gains").perform(context), preset, False)
-    if gain_set is not None:
-        overrides.update(gain_values(controller, gain_set, preset, cfg / "tuned_gains.yaml"))
-    params = [str(cfg / f"{preset}.yaml"), str(cfg / "nodes.yaml"), overrides]
-    programs = [("elhs_bringup", "recorder", "recorder")]
-    if compose == "all":
-        if {"plant_sim", "edo", "controller"} & set(wanted):
-            programs.append(("elhs_bringup", "critical_path_sim", "plant_sim"))
-            wanted = [*wanted, "plant_sim"]
+    node_overrides: dict[str, object] = {"mode": mode}
+    if layout.plant is PlantKind.RIG:
+        rig = load_rig(Path(rig_path))
+        run["controller.name"] = controller or rig.controller
+        core = flatten(to_mapping(rig_params(rig, run)))
+        node_overrides.update(rig.bridge)
+        node_overrides["recorder.rig_file"] = str(Path(rig_path).resolve())
+        params = [str(cfg / "nodes.yaml"), {**core, **node_overrides}]
     else:
-        programs.append(("elhs_plant_sim", "plant_sim", "plant_sim"))
-    if compose == "control":
-        if "edo" in wanted or "controller" in wanted:
-            programs.append(("elhs_controller", "edo_controller", "edo"))
-            wanted = [*wanted, "edo"]
-    elif compose == "none":
-        programs += [
-            ("elhs_controller", "edo", "edo"),
-            ("elhs_controller", "controller", "controller"),
+        name = controller or "gismc_ppc"
+        overrides = {"controller.name": name, **run}
+        # the same gains as make run: tuned on the bench preset, the preset's on paper
+        gain_set = choose_gain_set(LaunchConfiguration("gains").perform(context), preset, False)
+        if gain_set is not None:
+            overrides.update(gain_values(name, gain_set, preset, cfg / "tuned_gains.yaml"))
+        params = [
+            str(cfg / f"{preset}.yaml"),
+            str(cfg / "nodes.yaml"),
+            {**overrides, **node_overrides},
         ]
-    return [
-        Node(
-            package=package,
-            executable=exe,
-            namespace=namespace,
-            parameters=params,
-            output="screen",
-            emulate_tty=True,
+    actions = []
+    if layout.plant is PlantKind.EMULATOR:  # the bench behind the loopback UDP bus
+        bridge_port, daq_port = _free_udp_port(), _free_udp_port()
+        params[-1].update(
+            {
+                "bridge.interface": "udp",
+                "bridge.channel": f"{bridge_port}>{daq_port}",
+                "bridge.backend": layout.valve,
+            }
         )
-        for package, exe, key in programs
-        if key in wanted
-    ]
+        actions.append(
+            ExecuteProcess(
+                cmd=[
+                    sys.executable, "-m", "elhs_daq_bridge.emulator", "--interface", "udp",
+                    "--channel", f"{daq_port}>{bridge_port}", "--mode", mode,
+                    "--params", str(cfg / f"{preset}.yaml"), "--valve", layout.valve,
+                ],
+                output="screen",
+            )
+        )  # fmt: skip
+    if layout.over_can:
+        params[-1]["state_source"] = "daq_bridge"
+    for program in layout.ros_programs():
+        if not wanted & set(program.nodes):
+            continue
+        actions.append(
+            Node(
+                package=program.package,
+                executable=program.executable,
+                namespace=namespace,
+                parameters=params,
+                output="screen",
+                emulate_tty=True,
+            )
+        )
+    return actions
 
 
 def generate_launch_description() -> LaunchDescription:
     args = [
         ("preset", "bench", "parameter preset: config/<preset>.yaml (bench | paper)"),
-        ("controller", "gismc_ppc", "controller.name (see elhs_core.params.CONTROLLER_NAMES)"),
+        ("plant", "sim", "sim | emulator (or can) | canopen | rig (the bridge on the rig's bus)"),
+        ("rig", "", "the rig file of plant:=rig (config/rigs/example.yaml)"),
+        ("controller", "", "controller.name (empty: gismc_ppc, on a rig the rig file's)"),
         ("trajectory", "sine", "trajectory.name: square, sine, eq38, chirp, pulse, constant"),
         ("duration", "10.0", "loop.duration_s: seconds of samples the plant runs"),
         ("gains", "", "tuned | paper (empty: paper on preset paper, else tuned)"),
-        ("mode", "lockstep", "lockstep | realtime"),
+        ("mode", "", "lockstep | realtime (empty: lockstep, realtime on a rig)"),
         ("compose", "", "none | control | all (empty: all in realtime, none in lockstep)"),
         ("namespace", "/elhs", "namespace of every node and topic"),
         ("nodes", ",".join(ALL_NODES), "comma-separated subset to start on this host"),
