@@ -2,10 +2,9 @@
 
     python fake_peer.py SCENARIO
 
-``nan_state``: plays the plant for the EDO and controller (real-time mode): 300
-valid states at 1 kHz, one with a NaN position (seq 300), 50 more valid ones, then
-silence. Reports the delay and content of the command for the NaN state and of the
-first stale-state safe command after the silence.
+``stale_state``: plays the plant for the EDO and controller (real-time mode): 351
+valid states at 1 kHz, then silence. Reports the answers and the delay and content of
+the first stale-state safe command after the silence.
 
 ``plant_commands``: plays the controller for a lockstep plant: answers each state
 with 1 V, but NaN for state 3, +Inf for state 5 and 50 V for state 7. Reports the
@@ -159,7 +158,9 @@ def publish_sample(spub: Any, epub: Any, seq: int, x: float) -> None:
     epub.publish(e)
 
 
-def nan_state(node: Node) -> dict[str, Any]:
+def stale_state(node: Node) -> dict[str, Any]:
+    """351 states at 1 kHz, then none: the controller's answers, and its stale safe
+    command after the last state."""
     pub = node.create_publisher(CylinderState, "/elhs/state", QOS)
     got: list[tuple[float, ValveCommand]] = []
     status: list[tuple[float, ControllerStatus]] = []
@@ -187,29 +188,23 @@ def nan_state(node: Node) -> dict[str, Any]:
     for seq in range(351):
         while time.monotonic() < t_next:
             spin_once(t_next - time.monotonic())
-        pub.publish(state(seq, math.nan if seq == 300 else 0.0))
+        pub.publish(state(seq))
         sent_at[seq] = time.monotonic()
         t_next += 0.001
     last = sent_at[350]
     spin_for(node, 0.2)
     stolen = max(b - a for a, b in zip(steal0, read_steal_s(), strict=True))
-    nan_cmd = [(t, m) for t, m in got if m.state_seq == 300]
-    nan_status = [m for _, m in status if m.state_seq == 300]
     stale = [(t, m) for t, m in got if t > last and m.state_seq == 350 and m.flags & 4]
     stale_status = [
         m for t, m in status if t > last and m.flags & ControllerStatus.FLAG_STALE_STATE
     ]
     return {
-        "nan_delay_s": nan_cmd[0][0] - sent_at[300] if nan_cmd else None,
-        "nan_voltage": nan_cmd[0][1].voltage_v if nan_cmd else None,
-        "nan_cmd_flags": nan_cmd[0][1].flags if nan_cmd else None,
-        "nan_status_flags": nan_status[0].flags if nan_status else None,
         "stale_delay_s": stale[0][0] - last if stale else None,
         "stale_voltage": stale[0][1].voltage_v if stale else None,
         "stale_status_flags": stale_status[0].flags if stale_status else None,
         "commands": len(got),
-        "good_before_nan": sum(1 for _, m in got if m.state_seq < 300 and not m.flags & 4),
-        "answer_delay_p99_s": _p99(_first_answers(got, sent_at, 300)),
+        "good_answers": sum(1 for _, m in got if not m.flags & 4),
+        "answer_delay_p99_s": _p99(_first_answers(got, sent_at, 351)),
         "steal_s": stolen,
     }
 
@@ -523,10 +518,11 @@ def future_state(node: Node) -> dict[str, Any]:
 
 
 def implausible_state(node: Node) -> dict[str, Any]:
-    """A finite, unflagged position of 1e6 m at sample 40 and a step glitch inside the
-    range (0.03 m) at sample 70."""
+    """A finite, unflagged position of 1e6 m at sample 40, a NaN at sample 55 and a step
+    glitch inside the range (0.03 m) at sample 70."""
     positions = {k: _sine(k) for k in range(100)}
     positions[40] = 1e6
+    positions[55] = math.nan
     positions[70] = 0.03
     return _lockstep_plant(node, positions, {})
 
@@ -642,7 +638,7 @@ def safe_command(node: Node) -> dict[str, Any]:
 SCENARIOS: dict[str, tuple[Any, str, str]] = {
     # scenario: (function, node name, namespace): the peer takes the name of the source
     # it plays, so that the nodes trust it (issue 7: only the named source is used)
-    "nan_state": (nan_state, "plant_sim", NAMESPACE),
+    "stale_state": (stale_state, "plant_sim", NAMESPACE),
     "plant_commands": (plant_commands, "controller", NAMESPACE),
     "plant_timeout": (plant_timeout, "controller", NAMESPACE),
     "set_params": (set_params, "plant_sim", NAMESPACE),

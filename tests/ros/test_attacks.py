@@ -77,6 +77,11 @@ def test_impostor_on_command_never_drives_the_valve_and_the_run_fails(
             "realtime",
             "--controller",
             "pid",
+            # Table 2's gentle gains: the controller's own commands stay below 4 V, so
+            # that the impostor's 5 V would stand out (the tuned PID saturates at 10 V
+            # after the safe command held the rod while the reference moved on)
+            "--gains",
+            "paper",
             "--duration",
             "6",  # the impostor's 2500 states fit even if it joins 3 s late
             "--quiet",
@@ -249,28 +254,33 @@ def test_one_future_state_does_not_lock_out_the_edo_and_controller(
 def test_implausible_positions_give_the_safe_command_and_the_edo_recovers(
     ros_child_env: dict[str, str], tmp_path: Path
 ) -> None:
-    """The named plant sends a finite, unflagged 1e6 m at sample 40 and a step glitch
-    inside the range (0.03 m, 10 mm away) at sample 70 among a slow sine."""
+    """The named plant sends a finite, unflagged 1e6 m at sample 40, a NaN at 55 and a
+    step glitch inside the range (0.03 m, 10 mm away) at sample 70 among a slow sine
+    (lockstep: every sample is answered, whatever the scheduling)."""
     r = _run_against_control_nodes(ros_child_env, tmp_path, "implausible_state")
     cmds = _int_keys(r["commands"])
     status = _int_keys(r["status"])
     ests = _int_keys(r["estimates"])
     assert sorted(cmds) == sorted(ests) == list(range(100))
-    for bad in (40, 70):
+    for bad in (40, 55, 70):
         # the controller answers that very sample with the safe command
         assert cmds[bad] == [[0.0, cmds[bad][0][1]]] and cmds[bad][0][1] & CMD_SAFE, cmds[bad]
         assert status[bad] & STATUS_INVALID_STATE and status[bad] & STATUS_SAFE, status[bad]
         # the EDO does not use it, and re-initialises on the next valid sample
         assert ests[bad][0] & EST_FAULT, ests[bad]
         assert ests[bad + 1][0] & EST_RESET and not ests[bad + 1][0] & EST_FAULT, ests[bad + 1]
-    for k in set(range(100)) - {40, 70}:
+    for k in set(range(100)) - {40, 55, 70}:
         assert len(cmds[k]) == 1 and not cmds[k][0][1] & CMD_SAFE, (k, cmds[k])
         assert not ests[k][0] & EST_FAULT, (k, ests[k])
     # within a few samples the differentiator's velocity is physical again
     # (the sine moves at <= 0.032 m/s)
-    late = [k for k in range(100) if k not in (40, 70) and not 40 < k <= 45 and not 70 < k <= 75]
+    late = [
+        k
+        for k in range(100)
+        if k not in (40, 55, 70) and not 40 < k <= 45 and not 55 < k <= 60 and not 70 < k <= 75
+    ]
     assert all(abs(ests[k][1]) < 1.0 for k in late), {k: ests[k][1] for k in late}
-    assert r["controller"]["invalid_states"] == "2" and r["edo"]["invalid_states"] == "2"
+    assert r["controller"]["invalid_states"] == "3" and r["edo"]["invalid_states"] == "3"
 
 
 # -- 5. bad data ---------------------------------------------------------------------------

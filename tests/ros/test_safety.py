@@ -29,8 +29,7 @@ from suite_util import (
 
 ROOT = Path(__file__).resolve().parents[2]
 CHILD = Path(__file__).with_name("suite_child.py")
-SAFE = 4  # ValveCommand.FLAG_SAFE_COMMAND
-STATUS_FAULT, STATUS_STALE, STATUS_INVALID, STATUS_SAFE = 1, 8, 16, 32
+STATUS_STALE = 8  # ControllerStatus.FLAG_STALE_STATE
 STATE_SAFE_ACTIVE, STATE_CMD_INVALID, STATE_CMD_TIMEOUT = 64, 128, 256
 
 
@@ -47,7 +46,7 @@ def _daq() -> tuple[int, Any]:
 
 
 @pytest.mark.realtime
-def test_nan_and_stale_state_give_the_safe_command_within_5_ms(
+def test_stale_state_gives_the_safe_command_within_5_ms(
     ros_child_env: dict[str, str], tmp_path: Path
 ) -> None:
     args = (
@@ -66,18 +65,16 @@ def test_nan_and_stale_state_give_the_safe_command_within_5_ms(
         start_node(env, "elhs_controller", "controller", *args, log=tmp_path / "ctl.log"),
     ]
     try:
-        r = run_peer(env, "nan_state")
+        r = run_peer(env, "stale_state")
         assert all(p.poll() is None for p in procs), "a node died"
     finally:
         for p in procs:
             stop(p)
-    # before the NaN the loop answers with real commands (how many of them in time is
-    # the scheduling's: a state whose estimate comes more than 2 ms late is stale)
-    assert r["good_before_nan"] >= 1, r
-    # NaN position -> the safe command is the answer to that very sample (how soon it
-    # comes is the scheduling's, not the rule's), its status says why
-    assert r["nan_voltage"] == 0.0 and r["nan_cmd_flags"] & SAFE, r
-    assert r["nan_status_flags"] & (STATUS_INVALID | STATUS_FAULT | STATUS_SAFE), r
+    # the loop answers with real commands while the states come (how many of them in
+    # time is the scheduling's: a state whose estimate comes more than 2 ms late is
+    # stale). A NaN or implausible state is answered with the safe command in
+    # test_attacks (lockstep: every sample, whatever the scheduling).
+    assert r["good_answers"] >= 1, r
     # no state for stale_timeout_s (2 ms) -> safe command, FLAG_STALE_STATE, within 5 ms
     # of the last state. The delay measured here includes the hop back to this peer, so
     # a loop slower than 3 ms for its normal answers (their p99 round trip: state out,
