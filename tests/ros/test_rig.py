@@ -8,7 +8,6 @@ with that bus.
 
 from __future__ import annotations
 
-import socket
 import subprocess
 import sys
 import time
@@ -19,16 +18,11 @@ import pytest
 import yaml
 from suite_util import decode_bag, kill_group, one_line_error, run_suite
 
+from elhs_bringup.run import free_port
 from elhs_lab.bag import read_metadata_records
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "config" / "rigs" / "example.yaml"
-
-
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
 
 
 def _rig_file(tmp_path: Path, bridge_port: int, daq_port: int) -> Path:
@@ -44,7 +38,7 @@ def _rig_file(tmp_path: Path, bridge_port: int, daq_port: int) -> Path:
 @pytest.fixture
 def rig(ros_child_env: dict[str, str], tmp_path: Path) -> Iterator[Path]:
     """The emulator on its bus, then the rig file that names that bus."""
-    bridge_port, daq_port = _free_udp_port(), _free_udp_port()
+    bridge_port, daq_port = free_port(), free_port()
     ready = tmp_path / "emulator.ready"
     emulator = subprocess.Popen(
         [

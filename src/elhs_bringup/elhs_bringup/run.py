@@ -90,7 +90,7 @@ from elhs_lab.experiments import (
 from elhs_lab.revision import git_revision
 from elhs_lab.stalls import HostSampler, StallCause, host_report, stalls_of
 
-__all__ = ["Suite", "main", "workspace_root"]
+__all__ = ["Suite", "free_port", "main", "workspace_root"]
 
 NAMESPACE = "/elhs"
 
@@ -174,7 +174,7 @@ def resolve_rt_priority(requested: int | None, mode: str, compose: str = "all") 
 
 
 def free_port() -> int:
-    """A free UDP port on 127.0.0.1 (for the CAN link of ``--plant can``)."""
+    """A free UDP port on 127.0.0.1 (the loopback CAN link of ``--plant emulator``)."""
     import socket
 
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:

@@ -33,7 +33,6 @@ hand-over, real time only); empty: ``all`` in real time, ``none`` in lockstep.
 from __future__ import annotations
 
 import os
-import socket
 import sys
 from pathlib import Path
 
@@ -43,6 +42,7 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from elhs_bringup.layout import PlantKind, layout_for
+from elhs_bringup.run import free_port
 from elhs_core.params import flatten, to_mapping
 from elhs_core.rig import load_rig, rig_params
 from elhs_lab.experiments import choose_gain_set, gain_values
@@ -59,12 +59,6 @@ def _config_dir() -> Path:
         if (base / "config" / "nodes.yaml").is_file():
             return base / "config"
     return Path.cwd() / "config"
-
-
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
 
 
 def _nodes(context, *args, **kwargs):
@@ -109,7 +103,7 @@ def _nodes(context, *args, **kwargs):
         ]
     actions = []
     if layout.plant is PlantKind.EMULATOR:  # the bench behind the loopback UDP bus
-        bridge_port, daq_port = _free_udp_port(), _free_udp_port()
+        bridge_port, daq_port = free_port(), free_port()
         params[-1].update(
             {
                 "bridge.interface": "udp",
