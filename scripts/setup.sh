@@ -127,12 +127,12 @@ else
       | grep -vE '^(pip|setuptools)==' >"$constraints"
     sys_numpy=$("$vpython" -c 'import numpy; print(numpy.__version__)' 2>/dev/null || true)
     [ -n "$sys_numpy" ] && echo "numpy==$sys_numpy" >>"$constraints"
-    "$vpython" -m pip install --progress-bar off --no-compile -c "$constraints" -r "$extras"
+    "$vpython" -m pip install --progress-bar off -c "$constraints" -r "$extras"
   else
     log "pip: installing requirements/lock.txt ($(grep -vc '^#' "$lock") pins, --no-deps)"
-    # --no-compile: Python compiles what a process imports, once, on first import;
-    # compiling all 212 packages up front was a third of this phase
-    "$vpython" -m pip install --progress-bar off --no-compile --no-deps -r "$lock" \
+    # byte-compiled here, not on first import: --no-compile took 31 s off this phase
+    # but added 37 s to colcon's (its generators' imports) and more to the tests'
+    "$vpython" -m pip install --progress-bar off --no-deps -r "$lock" \
       | { grep --line-buffered '^Collecting' || true; }
     # Packages that an earlier lock had and this one drops: remove them, so the
     # venv holds exactly the lock (pip install alone only ever adds).

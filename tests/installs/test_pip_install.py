@@ -5,7 +5,8 @@ First elhs_core alone (it must install and run a closed loop without matplotlib)
 then elhs_lab on top (the offline ``sim`` CLI). pip resolves the dependencies from
 the configured index, constrained to requirements/lock.txt. The sources are copied
 to a temporary directory first, so pip's in-tree build leaves nothing in src/.
-pip does not byte-compile (``--no-compile``, as ``make setup``): 80 s here instead of 112 s.
+pip does not byte-compile (``--no-compile``: the venv's few processes compile what
+they import): 80 s here instead of 112 s.
 """
 
 from __future__ import annotations
