@@ -376,7 +376,7 @@ def _command(seq: int, voltage_v: float) -> ValveCommand:
     return cmd
 
 
-def impostor(node: Node, first: int = 300, count: int = 2500) -> dict[str, Any]:
+def impostor(node: Node, first: int = 300, count: int = 4000) -> dict[str, Any]:
     """A second process publishing 5 V on `command` with matching seqs, for ``count``
     states from state ``first`` (or 100 states after the first it sees, if it joins the
     run later: on a loaded machine it may), against a real-time suite; then it leaves."""

@@ -83,7 +83,7 @@ def test_impostor_on_command_never_drives_the_valve_and_the_run_fails(
             "--gains",
             "paper",
             "--duration",
-            "6",  # the impostor's 2500 states fit even if it joins 3 s late
+            "6",  # the impostor's window of 4000 states fits if it joins by state 1900
             "--quiet",
             "--out",
             str(tmp_path),
@@ -100,10 +100,11 @@ def test_impostor_on_command_never_drives_the_valve_and_the_run_fails(
     finally:
         kill_group(run)
     sent = r["sent"]
-    # its publisher was there from its first message to its last, over 2 s at least (of
-    # its 2500 states: it answers the states it sees, and a loaded machine may make it
-    # miss some, the last ones of its window too)
-    assert sent and sent[-1] - sent[0] >= 2000, "the impostor did not get to publish"
+    # it published (how long its publisher lasted is the scheduling's: it answers the
+    # states it sees, over a window of 4000; beside a CPU hog it saw 318-1791 of its
+    # first 2500 only, starved at normal priority); the refusal below must come before
+    # its last message, whatever that window was
+    assert len(sent) >= 100, ("the impostor did not get to publish", sent[:20])
     # what the valve applied: the ground truth of every sample, from the bag
     (run_dir,) = [p for p in tmp_path.iterdir() if p.is_dir()]
     msgs = decode_bag(run_dir)
