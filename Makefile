@@ -126,7 +126,7 @@ compare: $(SETUP_STAMP)
 
 analyze: $(SETUP_STAMP)
 	@test -n "$(BAGS)" || { echo 'make analyze: give the bags, e.g. make analyze BAGS="runs/a runs/b"'; exit 2; }
-	$(WITH_ENV) python -m elhs_lab.analyze $(BAGS)
+	$(WITH_ENV) python -m elhs_lab.analyze_cli $(BAGS)
 
 identify: $(SETUP_STAMP)
 	@test -n "$(BAGS)" || { echo 'make identify: give the bags, e.g. make identify BAGS="runs/a"'; exit 2; }

@@ -26,7 +26,7 @@ setup(
             "recover_bag = elhs_lab.bag:recover_main",
             "summarize = elhs_lab.summary:main",
             "play = elhs_bringup.play:main",
-            "analyze = elhs_lab.analyze:main",
+            "analyze = elhs_lab.analyze_cli:main",
             "critical_path_sim = elhs_bringup.critical_path:main_sim",
             "critical_path_can = elhs_bringup.critical_path:main_can",
         ],

@@ -32,7 +32,7 @@ setup(
             "elhs-sim = elhs_lab.cli:main",
             "elhs-bag = elhs_lab.bag:main",
             "elhs-summary = elhs_lab.summary:main",
-            "elhs-analyze = elhs_lab.analyze:main",
+            "elhs-analyze = elhs_lab.analyze_cli:main",
             "elhs-identify = elhs_lab.identify:main",
         ],
     },

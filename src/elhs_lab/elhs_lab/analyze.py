@@ -1,6 +1,6 @@
 """Analysis of recorded runs: from bags to scores, figures and one HTML report, no ROS.
 
-``elhs-analyze BAG [BAG ...]`` (``python -m elhs_lab.analyze``, ``make analyze
+``elhs-analyze BAG [BAG ...]`` (``python -m elhs_lab.analyze_cli``, ``make analyze
 BAGS="..."``) reads each bag with :func:`elhs_lab.bagtable.read_bag` and scores it
 with the core's :func:`elhs_core.metrics.compute_metrics`, then adds the settling
 time after each step of the reference, the time saturated, the observer's error
@@ -11,7 +11,8 @@ run, overlays and a Table-4-style table per trajectory, and one self-contained H
 report; the report's path is the last line printed.
 
 ``elhs-analyze verify BAG`` and ``elhs-analyze rerun BAG ...`` re-run the core's
-estimator and controller on the recorded state stream (:mod:`elhs_lab.rerun`).
+estimator and controller on the recorded state stream (:mod:`elhs_lab.rerun`);
+:mod:`elhs_lab.analyze_cli` dispatches the three.
 
 Exit status: 0; 1 when ``verify`` finds a difference; 2 when a path is not a usable
 bag (one line naming it and what is wrong).
@@ -666,11 +667,9 @@ def _analyze(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """The report: ``elhs-analyze [report] BAG [BAG ...]`` (``verify`` and ``rerun`` are
+    dispatched by :mod:`elhs_lab.analyze_cli`, the ``elhs-analyze`` command)."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv and argv[0] in ("verify", "rerun"):
-        from elhs_lab.rerun import main as rerun_main
-
-        return rerun_main(argv)
     if argv and argv[0] == "report":
         argv = argv[1:]
     parser = argparse.ArgumentParser(
