@@ -1,6 +1,7 @@
 # The example rig: a template for config/rigs/<your rig>.yaml (docs/bridge.md, the
 # procedure). Every field below must be given (in bridge, fd, data_bitrate,
-# reconnect_period_s and status_rate_hz may be left out); a missing, unknown or out-of-range
+# reconnect_period_s, status_rate_hz, sensor_seq_window and sensor_resync_samples may
+# be left out); a missing, unknown or out-of-range
 # one stops the run before anything starts, naming it. SI units. These values are
 # the bench preset's cylinder behind the suite's DAQ (config/elhs_bench.dbc): check
 # each against your rig's data sheets and calibration before the first arm.
@@ -28,6 +29,12 @@ bridge:
   command_timeout_s: 0.005
   # a sensor frame silent for this long -> its fields invalid, safe, fault [s]; in [0.0001, 1]
   sensor_timeout_s: 0.005
+  # a sensor frame more than this many samples ahead of the last one, or behind it,
+  # is refused (a replay, a corrupt counter) [samples]; in [1, 1000]
+  sensor_seq_window: 3
+  # samples of a new sequence, once the old one fell silent, that a DAQ restart takes
+  # to be adopted [samples]; in [2, 1000]
+  sensor_resync_samples: 5
   # command clamp [V]; in (0, 10]
   max_command_v: 10.0
   # largest command change per second (10 V in 2 ms) [V/s]; > 0

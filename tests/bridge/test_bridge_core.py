@@ -3,7 +3,6 @@ the bench emulator on python-can's virtual bus (in-process, real python-can)."""
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import random
 import threading
@@ -13,46 +12,18 @@ from typing import Any
 
 import can
 import pytest
+from bridge_samples import make_core, sensor_frames
 
 from elhs_core.flags import FLAG_P2_INVALID, FLAG_SUPPLY_INVALID
 from elhs_core.node_params import BridgeParams
 from elhs_core.params import from_mapping
 from elhs_daq_bridge.bridge_core import ARMED, DISARMED, FAULT, BridgeCore, Frame
 from elhs_daq_bridge.emulator import Emulator, Faults
-from elhs_daq_bridge.frames import SENSORS_A, SENSORS_B, SETPOINT, Calibration, Codec
+from elhs_daq_bridge.frames import SENSORS_A, SENSORS_B, SETPOINT
 
 pytestmark = pytest.mark.realtime  # timing is part of what is tested: run alone
 
 CHANNELS = iter(range(10_000))
-
-
-def make_core(lockstep: bool = False, **changes: Any) -> BridgeCore:
-    b = dataclasses.replace(BridgeParams(), **changes)
-    return BridgeCore(Codec(), Calibration.from_params(b), b, lockstep=lockstep)
-
-
-def sensor_frames(core: BridgeCore, seq: int, x: float = 0.005, p: float = 8e6) -> list[Frame]:
-    cal = core.calibration
-    c = core.codec
-    a = c.encode(
-        SENSORS_A,
-        {
-            "PositionVoltage": cal.position.to_volts(x),
-            "P1Voltage": cal.p1.to_volts(p),
-            "SampleSeq": seq,
-            "AdcFault": 0,
-        },
-    )
-    b = c.encode(
-        SENSORS_B,
-        {
-            "P2Voltage": cal.p2.to_volts(p),
-            "SupplyVoltage": cal.supply.to_volts(16e6),
-            "SampleSeq": seq,
-            "AdcFault": 0,
-        },
-    )
-    return [Frame(c.frame_id(SENSORS_A), a), Frame(c.frame_id(SENSORS_B), b)]
 
 
 def feed(core: BridgeCore, frames: list[Frame], now: float) -> list[Any]:
@@ -284,12 +255,15 @@ def test_the_daq_output_watchdog_makes_the_valve_safe_when_the_bridge_goes_silen
     assert emu.counters["watchdog_trips"] >= 1 and emu.tripped  # (a stall while fed trips too)
     applied = [u for (_, u, _, t) in emu.log]
     t_of = [t for (_, _, _, t) in emu.log]
-    # 2 V while fed, 0 V no later than the watchdog (20 ms) plus two periods after silence
-    last_fed = max(t for (_, u, _, t) in emu.log if u != 0.0)
-    first_safe = min(t for t, u in zip(t_of, applied, strict=True) if t > last_fed)
     assert max(applied) == pytest.approx(2.0, abs=0.01)
+    # never late: no output held past the deadline (the last setpoint + 20 ms), whenever
+    # the emulator's ticks came; each tick's output is held for one period
+    deadline = emu.output_deadline_s()
+    assert emu.watchdog_s == 0.020
+    late = [(t, u) for t, u in zip(t_of, applied, strict=True) if t + emu.dt_s > deadline and u]
+    assert not late, (deadline, late[:5])
+    last_fed = max(t for t, u in zip(t_of, applied, strict=True) if u != 0.0)
     assert all(u == 0.0 for t, u in zip(t_of, applied, strict=True) if t > last_fed)
-    assert first_safe - last_fed <= 0.020 + 0.002 + 0.005  # watchdog + 2 periods + jitter
 
 
 STEPS = 300

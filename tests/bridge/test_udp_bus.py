@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import socket
+import time
 
 import can
 import pytest
@@ -60,3 +61,21 @@ def test_a_malformed_datagram_is_counted_and_dropped() -> None:
 def test_a_bad_channel_is_refused_with_what_is_allowed() -> None:
     with pytest.raises(ValueError, match="LOCAL_PORT>PEER_PORT"):
         parse_channel("can0")
+
+
+def test_a_frame_carries_its_kernel_receive_time_not_its_read_time() -> None:
+    """Read 50 ms after it was sent, a frame still shows when it arrived (the bridge's
+    watchdogs count from it: a queue of old frames must not look fresh)."""
+    a_port, b_port = _free(), _free()
+    tx = LoopbackUdpBus(f"{a_port}>{b_port}")
+    rx = LoopbackUdpBus(f"{b_port}>{a_port}")
+    try:
+        sent = time.time()
+        tx.send(can.Message(arbitration_id=0x100, data=b"\x01\x02", is_extended_id=False))
+        time.sleep(0.05)
+        msg = rx.recv(1.0)
+        assert msg is not None and bytes(msg.data) == b"\x01\x02"
+        assert sent - 0.001 <= msg.timestamp <= sent + 0.010, msg.timestamp - sent
+    finally:
+        tx.shutdown()
+        rx.shutdown()

@@ -81,6 +81,7 @@ from elhs_core.params import (
 )
 from elhs_core.rig import Rig, load_rig, rig_params
 from elhs_core.trajectories import TRAJECTORY_NAMES
+from elhs_daq_bridge.arming import Refusal
 from elhs_lab.experiments import (
     TUNED_GAINS_FILE,
     GainSet,
@@ -205,6 +206,15 @@ class NodeHealth:
     stamp: float = 0.0
 
 
+class TriggerRefusedError(RuntimeError):
+    """A std_srvs/Trigger service answered success = false; ``answer`` is its message."""
+
+    def __init__(self, service: str, answer: str) -> None:
+        super().__init__(f"{service} refused: {answer}")
+        self.service = service
+        self.answer = answer
+
+
 class Monitor:
     """The orchestrator's own rclpy node: /diagnostics in, the plant's ~/start out."""
 
@@ -264,7 +274,7 @@ class Monitor:
             raise RuntimeError(f"{service} did not answer")
         result = future.result()
         if not result.success:
-            raise RuntimeError(f"{service} refused: {result.message}")
+            raise TriggerRefusedError(service, str(result.message))
         return str(result.message)
 
     def close(self) -> None:
@@ -553,8 +563,9 @@ class Suite:
             try:
                 self.monitor.trigger("daq_bridge/arm")
                 return
-            except RuntimeError as exc:
-                if "not fresh" not in str(exc) or time.monotonic() > end:
+            except TriggerRefusedError as exc:
+                refused = Refusal.parse(exc.answer)
+                if refused is None or not refused.reason.transient or time.monotonic() > end:
                     raise
                 self.monitor.spin(0.1)
 

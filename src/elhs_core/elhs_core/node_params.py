@@ -214,6 +214,24 @@ class BridgeParams:
     lockstep_timeout_s: float = param(
         2.0, "lockstep: wall time to wait for the command of a sample", "s", ge=1e-3, le=60.0
     )
+    sensor_seq_window: int = param(
+        3,
+        "largest forward step of a sensor frame's SampleSeq that is used; a frame further "
+        "ahead, or behind, is refused and counted (at 1 kHz, a frame accepted this far "
+        "ahead holds the real ones back by at most this many - 1 ms)",
+        "samples",
+        ge=1,
+        le=1000,
+    )
+    sensor_resync_samples: int = param(
+        5,
+        "consecutive samples of a new SampleSeq sequence (a DAQ restart) before the bridge "
+        "adopts it; they count only once the old sequence has been silent for the sensor "
+        "timeout (a burst of replayed samples is no restart)",
+        "samples",
+        ge=2,
+        le=1000,
+    )
     max_command_v: float = param(10.0, "command clamp", "V", gt=0, le=10.0)
     slew_rate_v_s: float = param(
         5000.0, "largest command change per second (10 V in 2 ms)", "V/s", gt=0

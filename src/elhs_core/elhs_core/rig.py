@@ -61,7 +61,14 @@ _REQUIRED_SECTIONS = ("rig", "bridge", "model", "limits", "controller")
 # the orchestrator's (one run's length, its start) and lockstep's: never a rig's
 _BRIDGE_NOT_IN_RIG = ("autostart", "stop_after_samples", "lockstep_timeout_s")
 # software behaviour with safe defaults, given or not
-_BRIDGE_OPTIONAL = ("fd", "data_bitrate", "reconnect_period_s", "status_rate_hz")
+_BRIDGE_OPTIONAL = (
+    "fd",
+    "data_bitrate",
+    "reconnect_period_s",
+    "status_rate_hz",
+    "sensor_seq_window",
+    "sensor_resync_samples",
+)
 _NAME = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 
 

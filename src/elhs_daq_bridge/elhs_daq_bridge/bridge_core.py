@@ -3,11 +3,19 @@
 :class:`BridgeCore` is what ``daq_bridge`` runs between python-can and rclpy:
 
 * **Sensors**: received frames pass :class:`~elhs_daq_bridge.frames.FrameChecker`
-  (length, CRC, alive counter; refusals counted by reason), are calibrated
-  (:class:`~elhs_daq_bridge.frames.Calibration`) and assembled by ``SampleSeq``; a
-  sample is published when both sensor frames of it are in, or, if one never comes,
-  when the next sample starts, with the missing channels NaN and flagged. ``seq``
-  counts published samples.
+  (length, CRC, alive counter; refusals counted by reason), then the sequence window
+  on ``SampleSeq`` (:class:`elhs_core.streams.SeqGuard`, the topics' rule, on the
+  16-bit counter unwrapped): a frame behind the last sample (a replay, a late frame)
+  or more than ``bridge.sensor_seq_window`` ahead is refused and counted, never
+  replaces a good sample and holds nothing back; ``bridge.sensor_resync_samples``
+  consecutive samples of a new sequence (a DAQ restart) are adopted, logged. Used
+  frames are calibrated (:class:`~elhs_daq_bridge.frames.Calibration`) and assembled
+  by ``SampleSeq``; a sample is published when both sensor frames of it are in, or,
+  if one never comes, when the next sample starts, with the missing channels NaN and
+  flagged. ``seq`` counts published samples.
+* **Watchdogs** run on the frames' arrival time (the receive timestamp, not the time
+  a frame is processed), so a queue of old frames does not look fresh, and only used
+  frames feed the sensor watchdog: a stream of refused frames is a silent sensor.
 * **Valve**: commands go through the valve side's rules
   (:class:`elhs_core.valve_side.ValveSide`, the same as ``plant_sim``'s), then the
   output limits: clamp to ``bridge.max_command_v``, slew rate, soft stroke limits
@@ -28,7 +36,6 @@ does not run away; :meth:`arm` answers the current sample at once.
 from __future__ import annotations
 
 import math
-from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -40,7 +47,9 @@ from elhs_core.flags import (
     FLAG_SENSOR_FAULT,
     FLAG_SUPPLY_INVALID,
 )
+from elhs_core.streams import SeqGuard, SeqVerdict
 from elhs_core.valve_side import SAFE_COMMAND_V, Applied, ValveSide
+from elhs_daq_bridge.arming import ArmRefusal, Refusal
 from elhs_daq_bridge.frames import (
     CONFIG,
     SENSORS_A,
@@ -118,7 +127,20 @@ class BridgeCore:
             }
         )
         self._pending: _Pending | None = None
-        self._seq_of_daq: OrderedDict[int, int] = OrderedDict()  # daq SampleSeq -> seq
+        self.last_refusal: Refusal | None = None  # of the last arm() (None: it armed)
+        self.sequence = SeqGuard(
+            int(self.params.sensor_seq_window), int(self.params.sensor_resync_samples)
+        )
+        self._refused_seq: int | None = None  # unwrapped SampleSeq of the last refused frame
+        self._frames_of_last: set[str] = set()  # the frames of the last sample taken
+        self.counters.update(
+            {
+                "repeated_sample_frames": 0,
+                "old_sample_frames": 0,
+                "seq_jump_frames": 0,
+                "seq_resyncs": 0,
+            }
+        )
         self._last_sensor_t = {SENSORS_A: -math.inf, SENSORS_B: -math.inf}
         self._last_sample: Sample | None = None
         self._sent_v = SAFE_COMMAND_V  # setpoint of the last valve frame
@@ -151,9 +173,11 @@ class BridgeCore:
         return self._safe_frames(self._sent_t)
 
     def arm(self, now: float) -> tuple[bool, str, list[Frame]]:
-        """Arm if every precondition holds: (ok, reason, frames to send)."""
-        why = self._arm_refusal(now)
-        if why:
+        """Arm if every pre-arm check passes: (ok, reason, frames to send). The reason
+        of a refusal is :meth:`Refusal.message` (also in :attr:`last_refusal`)."""
+        refused = self.last_refusal = self._arm_refusal(now)
+        if refused is not None:
+            why = refused.message()
             self._event(f"arm refused: {why}")
             return False, why, []
         self.faults.clear()
@@ -176,30 +200,48 @@ class BridgeCore:
                 frames = self._apply(self.valve.step(now), now)
         return True, "armed", frames
 
-    def _arm_refusal(self, now: float) -> str:
+    def _arm_refusal(self, now: float) -> Refusal | None:
+        """The first pre-arm check that fails, with its value (None: all pass)."""
         if self.estopped:
-            return "emergency stop latched (publish false on estop first)"
+            return Refusal(
+                ArmRefusal.ESTOP, "emergency stop latched (publish false on estop first)"
+            )
         if self.bus_state in ("bus_off", "disconnected"):
-            return f"CAN bus {self.bus_state}"
+            return Refusal(ArmRefusal.BUS, f"CAN bus {self.bus_state}")
         s = self._last_sample or self._last_received
-        fresh_limit = (
-            self.params.lockstep_timeout_s if self.lockstep else self.params.sensor_timeout_s
-        )
+        fresh_limit = self._fresh_limit()
         for name, t in self._last_sensor_t.items():
             if now - t > fresh_limit:
-                return f"sensor frame {name} not fresh ({(now - t) * 1e3:.1f} ms old)"
+                age = "never received" if t == -math.inf else f"{(now - t) * 1e3:.1f} ms old"
+                return Refusal(ArmRefusal.SENSOR_STALE, f"sensor frame {name} not fresh ({age})")
         if s is None:
-            return "no sensor sample yet"
+            return Refusal(ArmRefusal.NO_SAMPLE, "no sensor sample yet")
         invalid = s.flags & (
             FLAG_POSITION_INVALID | FLAG_P1_INVALID | FLAG_P2_INVALID | FLAG_SENSOR_FAULT
         )
         if invalid:
-            return f"the last sample is invalid (flags {invalid:#x})"
+            return Refusal(
+                ArmRefusal.SAMPLE_INVALID, f"the last sample is invalid (flags {invalid:#x})"
+            )
+        b = self.params
         for name, v in (("P1", s.p1_pa), ("P2", s.p2_pa), ("supply", s.supply_pa)):
-            if math.isfinite(v) and not 0.0 <= v <= self.params.over_pressure_pa:
-                limit = self.params.over_pressure_pa / 1e6
-                return f"{name} = {v / 1e6:.2f} MPa outside [0, {limit:g}] MPa"
-        return ""
+            if math.isfinite(v) and not 0.0 <= v <= b.over_pressure_pa:
+                limit = b.over_pressure_pa / 1e6
+                return Refusal(
+                    ArmRefusal.PRESSURE, f"{name} = {v / 1e6:.2f} MPa outside [0, {limit:g}] MPa"
+                )
+        if not b.soft_stroke_min_m <= s.position_m <= b.soft_stroke_max_m:
+            return Refusal(
+                ArmRefusal.POSITION,
+                f"position {s.position_m * 1e3:.2f} mm outside the soft stroke "
+                f"[{b.soft_stroke_min_m * 1e3:g}, {b.soft_stroke_max_m * 1e3:g}] mm",
+            )
+        return None
+
+    def _fresh_limit(self) -> float:
+        """How old the last used sensor frame may be (the sensor watchdog's time)."""
+        b = self.params
+        return float(b.lockstep_timeout_s if self.lockstep else b.sensor_timeout_s)
 
     def disarm(self, cause: str = "operator") -> list[Frame]:
         if self.state != DISARMED:
@@ -228,10 +270,14 @@ class BridgeCore:
         name, signals = checked
         if name not in (SENSORS_A, SENSORS_B):
             return []  # DAQ_STATUS and our own frames: nothing to assemble
-        self._last_sensor_t[name] = now
-        if self.done:
-            return []
         daq_seq = int(signals["SampleSeq"])
+        use = self._in_sequence(daq_seq, name, now)
+        if use is True or (use is None and self.lockstep):
+            # a used frame is fresh; so, in lockstep, is the emulator's hold repeating
+            # the sample while it waits. In real time a repeat is nothing new: not fresh
+            self._last_sensor_t[name] = max(self._last_sensor_t[name], now)
+        if use is not True or self.done:
+            return []
         if not self.accepting:  # assembled for the arm check, not published
             self._unpublished[name] = signals
             if len(self._unpublished) == 2:
@@ -248,8 +294,6 @@ class BridgeCore:
             else:
                 return []  # a frame of an older sample: too late
         if p is None:
-            if daq_seq in self._seq_of_daq:
-                return out  # a sample published already (lockstep hold repeats it)
             p = self._pending = _Pending(daq_seq, t_first=now)
         if name == SENSORS_A:
             p.a = signals
@@ -263,6 +307,59 @@ class BridgeCore:
     def _is_newer(a: int, b: int) -> bool:
         return 0 < (a - b) % _SEQ_MOD < _SEQ_MOD // 2
 
+    def _in_sequence(self, daq_seq: int, name: str, now: float) -> bool | None:
+        """The sequence window: may frame ``name`` of sample ``daq_seq``, arrived at
+        ``now``, be used?
+
+        True: use it (a new sample in the window, or the other frame of the last one).
+        False: refused and counted (behind the last sample, or beyond the window). None:
+        a repeat of a frame of the last sample (the lockstep hold, a DAQ re-sending),
+        dropped and counted, not a refusal. A sample is checked once: the second frame
+        of a refused sample is refused with it. While the stream is alive (a frame used
+        within the sensor timeout) a frame outside the window cannot start a
+        resynchronisation: a burst of replayed samples is not a DAQ restart, which
+        silences the old stream first.
+        """
+        g = self.sequence
+        last = g.last
+        if last is None:
+            unwrapped = daq_seq
+        else:
+            step = (daq_seq - last) % _SEQ_MOD
+            unwrapped = last + (step - _SEQ_MOD if step >= _SEQ_MOD // 2 else step)
+        c = self.counters
+        if unwrapped == last:
+            if name not in self._frames_of_last:
+                self._frames_of_last.add(name)
+                return True
+            c["repeated_sample_frames"] += 1
+            return None
+        if unwrapped == self._refused_seq:
+            c[
+                "old_sample_frames" if last is not None and unwrapped < last else "seq_jump_frames"
+            ] += 1
+            return False
+        alive = now - max(self._last_sensor_t.values()) < self._fresh_limit()
+        if last is not None and alive and not 0 < unwrapped - last <= g.window:
+            self._refused_seq = unwrapped
+            c["old_sample_frames" if unwrapped < last else "seq_jump_frames"] += 1
+            return False
+        verdict = g.check(unwrapped)
+        if verdict is SeqVerdict.ACCEPT:
+            self._refused_seq = None
+            self._frames_of_last = {name}
+            if g.resynced:
+                c["seq_resyncs"] += 1
+                was = "-" if last is None else str(last % _SEQ_MOD)
+                self._event(
+                    f"sensor sequence resynchronised: SampleSeq {daq_seq} adopted after "
+                    f"{g.resync_samples} consecutive samples (was {was})"
+                )
+            return True
+        self._refused_seq = unwrapped
+        c["old_sample_frames" if verdict is SeqVerdict.OLD else "seq_jump_frames"] += 1
+        return False
+
     def _publish(self, p: _Pending, now: float) -> Sample:
         self._pending = None
         seq = self.counters["samples"]
@@ -270,9 +367,6 @@ class BridgeCore:
         if p.a is None or p.b is None:
             self.counters["incomplete_samples"] += 1
         sample = self._sample(seq, p)
-        self._seq_of_daq[p.daq_seq] = seq
-        while len(self._seq_of_daq) > 1000:
-            self._seq_of_daq.popitem(last=False)
         self._last_sample = sample
         self.valve.published(seq)
         n = int(self.params.stop_after_samples)
@@ -436,6 +530,8 @@ class BridgeCore:
         self.counters["reconnects"] += 1
         self.bus_state = "active"
         self.checker.resync()
+        self.sequence.reset()  # the DAQ may have restarted: its next sample starts anew
+        self._refused_seq = None
         self._event("bus reconnected (stays disarmed until armed)")
         if self.state == ARMED:
             self.state = FAULT

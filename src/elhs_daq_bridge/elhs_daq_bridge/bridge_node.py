@@ -40,6 +40,7 @@ from std_srvs.srv import Trigger
 
 from elhs_core.node_params import BridgeParams
 from elhs_core.plant import Measurement
+from elhs_daq_bridge.arming import ArmRefusal, Refusal
 from elhs_daq_bridge.bridge_core import ARMED, BridgeCore, Frame, Sample
 from elhs_daq_bridge.bus_link import BusLink
 from elhs_daq_bridge.cia408 import (
@@ -219,12 +220,15 @@ class BridgeNode(ElhsNode):
         now = time.monotonic()
         if self.cia is not None and msg.arbitration_id not in self.codec.by_id:
             return  # CANopen traffic: the canopen library's
+        arrived = _arrival(msg, now)
         with self.lock:
             if msg.is_error_frame:
                 self._send(self.core.bus_error("error_frame"))
                 return
+            # the watchdogs on the wall clock first: a queue of old frames is not fresh
+            self._send(self.core.tick(now))
             samples = self.core.on_frame(
-                msg.arbitration_id, bytes(msg.data), now, msg.is_remote_frame
+                msg.arbitration_id, bytes(msg.data), arrived, msg.is_remote_frame
             )
             for s in samples:
                 self._publish(s, now)
@@ -294,7 +298,7 @@ class BridgeNode(ElhsNode):
             # come through the notifier thread, which takes the lock for sensor frames
             refused = self.cia.arm()
             if refused:
-                ok, why = False, f"valve: {refused}"
+                ok, why = False, Refusal(ArmRefusal.VALVE, refused).message()
                 with self.lock:
                     frames = self.core.fault(why)
         with self.lock:
@@ -377,6 +381,9 @@ class BridgeNode(ElhsNode):
             st.rejected_repeated_counter = k["repeated_counter"]
             st.rejected_counter_jump = k["counter_jump"]
             st.rejected_undecodable = k["undecodable"]
+            st.rejected_old_sample = c.counters["old_sample_frames"]
+            st.rejected_seq_jump = c.counters["seq_jump_frames"]
+            st.seq_resyncs = c.counters["seq_resyncs"]
             st.incomplete_samples = c.counters["incomplete_samples"]
             st.bus_state = c.bus_state
             st.bus_error_frames = c.counters["bus_error_frames"]
@@ -422,6 +429,16 @@ class BridgeNode(ElhsNode):
         out["bridge"] = dict(self.core.counters)
         out["frames"] = dict(self.core.checker.counters)
         return out
+
+
+def _arrival(msg: can.Message, now: float) -> float:
+    """When the frame reached the interface, on the monotonic clock: the receive
+    timestamp (the wall clock, SocketCAN's and the UDP bus' kernel time) moved to it;
+    ``now`` where there is none, or where it would be in the future."""
+    stamp = msg.timestamp
+    if not stamp or stamp != stamp:
+        return now
+    return min(now, stamp - (time.time() - time.monotonic()))
 
 
 def main(args: list[str] | None = None) -> int:

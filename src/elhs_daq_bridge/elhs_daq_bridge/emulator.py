@@ -174,6 +174,8 @@ class Emulator:
         name, sig = checked
         now = time.monotonic()
         with self._lock:
+            if not self.lockstep:  # lockstep: simulated time waits for the frame
+                self._check_watchdog(now, 0.0)  # at every frame too, not only at the tick
             if name == CONFIG:
                 self.watchdog_s = float(sig["OutputWatchdogMs"]) * 1e-3
                 self.configured = True
@@ -266,12 +268,24 @@ class Emulator:
             self.enabled = bool(self.cia.active)
             return v
         with self._lock:
-            if self.enabled and now - self._last_setpoint_t > self.watchdog_s:
-                self.enabled = False
-                self.output_v = SAFE_COMMAND_V
-                self.tripped = True
-                self.counters["watchdog_trips"] += 1
+            # the output is held for the coming period: it must not outlive the deadline
+            self._check_watchdog(now, self.dt_s)
             return self.output_v if self.enabled else SAFE_COMMAND_V
+
+    def output_deadline_s(self) -> float:
+        """When the output watchdog cuts the output if no setpoint comes: the last
+        setpoint's time plus ``watchdog_s``, on the clock of :attr:`log` (s from start)."""
+        with self._lock:
+            return self._last_setpoint_t - self._t0 + self.watchdog_s
+
+    def _check_watchdog(self, now: float, held_s: float) -> None:
+        """The output watchdog: 0 V once no valid setpoint came for ``watchdog_s``, or
+        would not have by the end of an output held for ``held_s`` from ``now``."""
+        if self.enabled and now + held_s - self._last_setpoint_t > self.watchdog_s:
+            self.enabled = False
+            self.output_v = SAFE_COMMAND_V
+            self.tripped = True
+            self.counters["watchdog_trips"] += 1
 
     def _step(self, u: float, now: float) -> None:
         self.log.append((self.k, u, self.plant.truth().position_m, now - self._t0))

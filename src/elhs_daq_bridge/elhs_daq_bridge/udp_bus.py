@@ -10,6 +10,10 @@ loopback a datagram takes tens of microseconds, which a 1 kHz loop over CAN need
 Datagram: arbitration id (uint32, little-endian), flags (bit 0 extended id, bit 1
 remote, bit 2 error frame), DLC (uint8), then the data bytes. Malformed datagrams are
 counted (``malformed``) and dropped.
+
+A received frame's ``timestamp`` is when the kernel received the datagram
+(``SO_TIMESTAMPNS``, the wall clock, as SocketCAN's), not when it was read: a frame
+that waited in the socket's queue shows its age.
 """
 
 from __future__ import annotations
@@ -26,6 +30,8 @@ __all__ = ["LoopbackUdpBus", "open_bus", "parse_channel"]
 
 _HEADER = struct.Struct("<IBB")
 _HOST = "127.0.0.1"
+_SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)  # Linux
+_TIMESPEC = struct.Struct("@qq")
 
 
 def parse_channel(channel: str) -> tuple[int, int]:
@@ -47,6 +53,11 @@ class LoopbackUdpBus(can.BusABC):
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._sock.bind((_HOST, self.local_port))
         self._sock.setblocking(False)
+        try:
+            self._sock.setsockopt(socket.SOL_SOCKET, _SO_TIMESTAMPNS, 1)
+            self._stamped = True
+        except OSError:  # not Linux: the read time stands in
+            self._stamped = False
         self.malformed = 0
         self.channel_info = f"udp {_HOST}:{self.local_port} -> {_HOST}:{self.peer_port}"
         super().__init__(channel=channel, **kwargs)
@@ -66,15 +77,26 @@ class LoopbackUdpBus(can.BusABC):
         except OSError as exc:
             raise can.CanOperationError(f"udp send failed: {exc}") from exc
 
+    def _read(self) -> tuple[bytes, float]:
+        """One datagram and its kernel receive time (wall clock, s)."""
+        if not self._stamped:
+            return self._sock.recv(64), time.time()
+        packet, ancillary, _, _ = self._sock.recvmsg(64, 64)
+        for level, kind, value in ancillary:
+            if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS:
+                sec, nsec = _TIMESPEC.unpack_from(value)
+                return packet, sec + nsec * 1e-9
+        return packet, time.time()
+
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         try:
-            packet = self._sock.recv(64)
+            packet, stamp = self._read()
         except BlockingIOError:
             ready, _, _ = select.select([self._sock], [], [], timeout)
             if not ready:
                 return None, False
             try:
-                packet = self._sock.recv(64)
+                packet, stamp = self._read()
             except (BlockingIOError, ConnectionRefusedError):
                 return None, False
         except ConnectionRefusedError:
@@ -88,7 +110,7 @@ class LoopbackUdpBus(can.BusABC):
             self.malformed += 1
             return None, False
         msg = can.Message(
-            timestamp=time.time(),
+            timestamp=stamp,
             arbitration_id=arb_id,
             is_extended_id=bool(flags & 1),
             is_remote_frame=bool(flags & 2),

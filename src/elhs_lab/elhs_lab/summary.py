@@ -157,10 +157,36 @@ def summarize(run_dir: Path, extra: dict[str, Any] | None = None) -> dict[str, A
     }
     if "error" not in trace:  # real time: where the state -> command time went
         summary["trace"] = trace
+    if "frames" in plant:  # over CAN: the bridge's refused inputs, by reason
+        summary["bridge_refusals"] = bridge_refusals(plant)
     if extra:
         summary.update(extra)
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=_json) + "\n")
     return summary
+
+
+BRIDGE_FRAME_REFUSALS = (
+    "unknown_id",
+    "bad_length",
+    "bad_crc",
+    "repeated_counter",
+    "counter_jump",
+    "undecodable",
+)
+"""The bridge's frame checks (``FrameChecker``): a refused frame counts in one."""
+BRIDGE_SEQUENCE_REFUSALS = ("old_sample_frames", "seq_jump_frames")
+"""The bridge's sequence window: frames behind the last sample or beyond the window."""
+
+
+def bridge_refusals(bridge_stats: dict[str, Any]) -> dict[str, int]:
+    """Every input the bridge refused, by reason, and its sequence resyncs (from its
+    stats file's ``frames`` and ``bridge`` counters)."""
+    frames = bridge_stats.get("frames") or {}
+    core = bridge_stats.get("bridge") or {}
+    out = {k: int(frames.get(k, 0)) for k in BRIDGE_FRAME_REFUSALS}
+    out.update({k: int(core.get(k, 0)) for k in BRIDGE_SEQUENCE_REFUSALS})
+    out["seq_resyncs"] = int(core.get("seq_resyncs", 0))
+    return out
 
 
 def _json(value: Any) -> Any:
@@ -193,6 +219,10 @@ def format_summary(s: dict[str, Any]) -> str:
             f"{e.get('missing', '-')!s:>3}"
         )
     lines.append(f"  missing messages     {s.get('missing_messages')}")
+    refused = s.get("bridge_refusals") or {}
+    if any(refused.values()):
+        reasons = ", ".join(f"{k} {v}" for k, v in refused.items() if v)
+        lines.append(f"  bridge refused       {reasons}")
     if s.get("extra_messages"):
         lines.append(f"  recorded, not sent   {s['extra_messages']} (a foreign publisher?)")
     for topic, names in (s.get("foreign_publishers") or {}).items():

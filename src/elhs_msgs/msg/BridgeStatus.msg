@@ -23,6 +23,9 @@ uint64 rejected_bad_crc
 uint64 rejected_repeated_counter
 uint64 rejected_counter_jump
 uint64 rejected_undecodable
+uint64 rejected_old_sample      # SampleSeq behind the last sample: a replay, a late frame
+uint64 rejected_seq_jump        # SampleSeq beyond bridge.sensor_seq_window ahead
+uint32 seq_resyncs              # new SampleSeq sequences adopted (a DAQ restart)
 uint64 incomplete_samples      # samples published with a channel missing (NaN, flagged)
 string bus_state               # active | error_passive | bus_off | disconnected
 uint32 bus_error_frames        # error frames seen
