@@ -317,6 +317,23 @@ def bench_pingpong(duration: float, rt: int) -> dict[str, Any]:
     }
 
 
+def bench_rt_throttling(priority: int, seconds: float = 3.0) -> dict[str, Any]:
+    """:mod:`elhs_lab.rt_throttling` in a process of its own: what a SCHED_FIFO thread
+    that takes a whole CPU loses to the kernel's real-time budget."""
+    cmd = [sys.executable, "-m", "elhs_lab.rt_throttling", "--seconds", f"{seconds:g}"]
+    cmd += ["--priority", str(max(1, priority))]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=seconds + 30)
+    if done.returncode != 0:
+        return {"rt_throttling": {"error": done.stderr.strip()[-500:]}}
+    probe = json.loads(done.stdout)
+    return {
+        "rt_throttling": probe,
+        "rt_throttling_gaps_per_s": probe.get("gaps_per_s"),
+        "rt_throttling_gap_ms_max": probe.get("gap_ms_max"),
+        "rt_throttling_not_run_ms_per_s": probe.get("not_run_ms_per_s"),
+    }
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="elhs_bringup.bench", description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="results/bench.json")
@@ -341,6 +358,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             runs, args.clean_runs, args.duration, args.rt_priority, controller, dict(result)
         )
     )
+    print("bench: the kernel's real-time throttling (a SCHED_FIFO spinner, 3 s)", flush=True)
+    result.update(bench_rt_throttling(args.rt_priority))
     print("bench: 10 s real time vs lockstep", flush=True)
     rt10 = _run(runs, "realtime", 10.0, compose, args.rt_priority, controller)
     ls10 = _run(runs, "lockstep", 10.0, compose, 0, controller)

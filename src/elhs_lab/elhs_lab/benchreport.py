@@ -85,6 +85,10 @@ CLEAN_ROWS: list[Row] = [
     ("realtime_30s_longest_stall_ms", "the longest stall", "ms", _num(1)),
     ("realtime_30s_stall_causes", "stalls by cause (`elhs_lab.stalls`)", "", str),
     ("realtime_30s_host_steal_s", "host steal time over the runs (all CPUs)", "s", _num(3)),
+    ("rt_throttling_gaps_per_s", "a SCHED_FIFO thread taking a whole CPU: its gaps of 2 ms "
+     "or more (the kernel's real-time throttling, `elhs_lab.rt_throttling`)", "1/s", _num(1)),
+    ("rt_throttling_gap_ms_max", "its longest gap", "ms", _num(1)),
+    ("rt_throttling_not_run_ms_per_s", "its time not run", "ms per s", _num(1)),
 ]  # fmt: skip
 
 CAN_ROWS: list[Row] = [
