@@ -41,6 +41,8 @@
       command_timeout_s: 0.005
       sensor_timeout_s: 0.005
       lockstep_timeout_s: 2.0
+      sensor_seq_window: 3
+      sensor_resync_samples: 5
       max_command_v: 10.0
       slew_rate_v_s: 5000.0
       soft_stroke_min_m: -0.0015

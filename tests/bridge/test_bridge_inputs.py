@@ -138,9 +138,9 @@ def test_refused_frames_do_not_keep_the_sensor_watchdog_fed() -> None:
     tripped = None
     for i in range(20):
         t = last + (i + 1) * DT
-        feed(core, sensor_frames(core, k + 1000 + 2 * i), t)  # never two in sequence
-        if core.tick(t) and tripped is None:
+        if core.tick(t) and tripped is None:  # the node ticks before each frame
             tripped = t
+        feed(core, sensor_frames(core, k + 1000 + 2 * i), t)  # never two in sequence
     assert core.state == FAULT and tripped is not None
     assert any("sensor watchdog" in f for f in core.faults), core.faults
     assert tripped - last <= 0.005 + DT + 1e-9
@@ -165,3 +165,16 @@ def test_arrival_is_the_receive_timestamp_on_the_monotonic_clock() -> None:
     assert _arrival(can.Message(timestamp=0.0), now) == now  # no timestamp
     future = can.Message(timestamp=wall + 1.0)
     assert _arrival(future, now) == now  # never later than now
+
+
+def test_after_a_silence_the_next_sample_ahead_is_taken_at_once() -> None:
+    """The DAQ counted on while 24 of its samples were lost: its next one is taken (the
+    sensor watchdog has faulted meanwhile if armed), logged as a resume."""
+    core = make_core(sensor_timeout_s=0.005)
+    for k in range(10):
+        feed(core, sensor_frames(core, k), k * DT)
+    out = feed(core, sensor_frames(core, 34), 34 * DT)
+    out += feed(core, sensor_frames(core, 35), 35 * DT)
+    assert [s.daq_seq for s in out] == [34, 35] and out[0].flags == 0
+    assert core.counters["seq_resyncs"] == 1 and core.counters["seq_jump_frames"] == 0
+    assert any("resumed at SampleSeq 34" in e for e in core.events), core.events

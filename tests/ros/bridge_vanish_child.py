@@ -75,6 +75,11 @@ def main() -> int:
             "bridge.command_timeout_s:=0.05",
             "-p",
             "bridge.sensor_timeout_s:=0.05",
+            # while the bus is gone the valve is at 0 V and the rod settles on its lower
+            # end stop (-2.5 mm): the soft stroke reaches it, so that the re-arm this
+            # test is about is not refused for the position (tests/bridge/test_arming.py)
+            "-p",
+            "bridge.soft_stroke_min_m:=-0.003",
         ]
     )
     node = BridgeNode()

@@ -279,6 +279,7 @@ class BridgeCore:
         if use is not True or self.done:
             return []
         if not self.accepting:  # assembled for the arm check, not published
+            self._frames_of_last.discard(name)  # so that it is published once accepting
             self._unpublished[name] = signals
             if len(self._unpublished) == 2:
                 a, b = self._unpublished[SENSORS_A], self._unpublished[SENSORS_B]
@@ -318,7 +319,9 @@ class BridgeCore:
         of a refused sample is refused with it. While the stream is alive (a frame used
         within the sensor timeout) a frame outside the window cannot start a
         resynchronisation: a burst of replayed samples is not a DAQ restart, which
-        silences the old stream first.
+        silences the old stream first. After such a silence a sample ahead is taken at
+        once (the DAQ counted on while its frames were lost); one behind (a restart)
+        after ``sensor_resync_samples`` in sequence.
         """
         g = self.sequence
         last = g.last
@@ -339,11 +342,24 @@ class BridgeCore:
                 "old_sample_frames" if last is not None and unwrapped < last else "seq_jump_frames"
             ] += 1
             return False
-        alive = now - max(self._last_sensor_t.values()) < self._fresh_limit()
+        silent_s = now - max(self._last_sensor_t.values())
+        alive = silent_s < self._fresh_limit()
         if last is not None and alive and not 0 < unwrapped - last <= g.window:
             self._refused_seq = unwrapped
             c["old_sample_frames" if unwrapped < last else "seq_jump_frames"] += 1
             return False
+        if last is not None and not alive and unwrapped - last > g.window:
+            # after a silence the same DAQ, having counted on: its sample is new, take it
+            g.reset()
+            g.check(unwrapped)
+            self._refused_seq = None
+            self._frames_of_last = {name}
+            c["seq_resyncs"] += 1
+            self._event(
+                f"sensor sequence resumed at SampleSeq {daq_seq} after {silent_s * 1e3:.1f} ms "
+                f"of silence ({unwrapped - last} samples on)"
+            )
+            return True
         verdict = g.check(unwrapped)
         if verdict is SeqVerdict.ACCEPT:
             self._refused_seq = None
