@@ -27,6 +27,8 @@ BAD_START = [
     ("elhs_controller", "edo", "observer.l1:=-1.0", "observer.l1"),
     ("elhs_bringup", "recorder", "recorder.flush_period_s:=2.0", "recorder.flush_period_s"),
     ("elhs_plant_sim", "plant_sim", "preset:=lab", "preset"),
+    # a CAN interface that cannot be opened (no SocketCAN device "elhs"): refused at start
+    ("elhs_daq_bridge", "daq_bridge", "bridge.interface:=socketcan", "bridge.interface"),
 ]
 
 

@@ -162,3 +162,11 @@ def test_rig_refusals_name_the_option(ros_child_env: dict[str, str], tmp_path: P
     line = _refused(env, tmp_path, "--plant", "rig", "--rig", str(bad))
     assert line.startswith("error: bridge.sensor_timeout_s = 5.0: must be in"), line
     assert line.endswith(f"(rig file {bad})"), line
+    # a bus that cannot be opened (no such adapter): refused before anything starts
+    data = yaml.safe_load(EXAMPLE.read_text())
+    data["bridge"]["channel"] = "nosuchcan9"
+    bad.write_text(yaml.safe_dump(data))
+    line = _refused(env, tmp_path, "--plant", "rig", "--rig", str(bad))
+    assert line.startswith(
+        f"error: bridge.interface = 'socketcan:nosuchcan9': cannot be opened ({bad}): "
+    ), line

@@ -938,6 +938,23 @@ def make_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def check_rig_bus(rig: Rig) -> None:
+    """Open and close the rig's CAN interface: one that cannot be opened (a missing
+    adapter, `can0` down, a wrong channel) is a bad rig file field, refused at start."""
+    from elhs_daq_bridge.udp_bus import open_bus
+
+    interface, channel = str(rig.bridge["bridge.interface"]), str(rig.bridge["bridge.channel"])
+    try:
+        bus = open_bus(interface, channel)
+    except Exception as exc:  # any interface error: missing device, permission, port in use
+        raise ParameterError(
+            "bridge.interface",
+            f"{interface}:{channel}",
+            f"cannot be opened ({rig.path}): {exc}",
+        ) from exc
+    bus.shutdown()
+
+
 def run(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
     from elhs_lab.summary import format_summary, summarize
 
@@ -956,6 +973,8 @@ def run(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
     params = build_params(args, rig)
     node_params = parse_set(args.node_set)
     check_node_overrides(node_params)  # before anything starts: exit 2, no run folder
+    if rig is not None:
+        check_rig_bus(rig)  # the same: the file first, then its bus
     compose = layout.compose
     rt_priority, rt_note = resolve_rt_priority(args.rt_priority, args.mode, compose)
     run_dir = Path(args.out) / run_folder_name(params.controller.name, params.trajectory.name)

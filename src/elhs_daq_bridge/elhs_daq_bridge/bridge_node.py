@@ -38,6 +38,7 @@ import can
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
+from elhs_core.errors import ParameterError
 from elhs_core.node_params import BridgeParams
 from elhs_core.plant import Measurement
 from elhs_daq_bridge.arming import ArmRefusal, Refusal
@@ -137,14 +138,15 @@ class BridgeNode(ElhsNode):
         return open_bus(b.interface, b.channel, **kwargs)
 
     def _open(self) -> None:
+        """Open the interface at start; one that cannot be opened stops the node (exit 2:
+        a wrong interface or channel, a missing adapter). A bus lost later is reopened."""
         if not self.link.open():
-            with self.lock:
-                self._send(self.core.bus_error("disconnected"))
-            self._log_events()
             b = self.bp
-            self.get_logger().error(
-                f"CAN interface {b.interface}:{b.channel} not open: {self.link.open_error}"
-                f" (retried every {b.reconnect_period_s:g} s)"
+            raise ParameterError(
+                "bridge.interface",
+                f"{b.interface}:{b.channel}",
+                f"cannot be opened: {self.link.open_error} (check the adapter, "
+                "`ip -details link show <channel>` and bridge.channel)",
             )
 
     def _on_bus_open(self) -> None:

@@ -50,7 +50,7 @@ from elhs_ros import topics
 from elhs_ros.parameters import SuiteParameters
 from elhs_ros.sources import SourceGuard
 
-__all__ = ["ElhsNode", "Samples", "spin_nodes"]
+__all__ = ["ElhsNode", "Samples", "limit_math_threads", "spin_nodes"]
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
@@ -360,6 +360,20 @@ def _scheduler() -> dict[str, Any]:
     return {"policy": "fifo" if policy == os.SCHED_FIFO else "other", "priority": priority}
 
 
+MATH_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+"""What keeps a BLAS library loaded from now on to one thread (unless the user set it)."""
+
+
+def limit_math_threads() -> None:
+    """One thread for the BLAS libraries loaded after this call (scipy's, loaded when a
+    valve model is discretised): a node's matrices are tiny, and a pool created after
+    ``ELHS_RT_PRIORITY`` would inherit SCHED_FIFO, where its workers' spin-waits starve
+    the other real-time processes (the layouts ``none`` and ``control`` at SCHED_FIFO
+    20 never got ready within 60 s with them)."""
+    for name in MATH_THREAD_VARIABLES:
+        os.environ.setdefault(name, "1")
+
+
 def _realtime_priority() -> None:
     """SCHED_FIFO at ``ELHS_RT_PRIORITY`` (1-99) when set, as on a real-time box."""
     value = os.environ.get("ELHS_RT_PRIORITY", "")
@@ -374,6 +388,7 @@ def _realtime_priority() -> None:
 def spin_nodes(make_nodes: Callable[[], list[ElhsNode]], argv: Sequence[str] | None = None) -> int:
     """Create the nodes, spin them until SIGINT/SIGTERM or a node asks to stop; exit code."""
     args = list(sys.argv if argv is None else argv)
+    limit_math_threads()
     _realtime_priority()  # before rclpy.init: the DDS threads inherit it
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = [False]
