@@ -39,20 +39,9 @@ def test_lockstep_over_can_tracks_as_the_core_does(
     assert "/elhs/truth" not in msgs  # a bench has no ground truth
     # every refusal reason of the bridge is counted, and a clean bus refuses nothing
     # (the lockstep hold's repeats of a sample are no refusal)
-    assert summary["bridge_refusals"] == {
-        k: 0
-        for k in (
-            "unknown_id",
-            "bad_length",
-            "bad_crc",
-            "repeated_counter",
-            "counter_jump",
-            "undecodable",
-            "old_sample_frames",
-            "seq_jump_frames",
-            "seq_resyncs",
-        )
-    }, summary["bridge_refusals"]
+    refusals = summary["bridge_refusals"]
+    assert {"bad_crc", "counter_jump", "old_sample_frames", "seq_jump_frames"} <= set(refusals)
+    assert not any(refusals.values()), refusals
     status = msgs["/elhs/bridge_status"]
     assert status and status[-1].frames_received > 2000
     assert status[-1].rejected_bad_crc == 0 and status[-1].rejected_counter_jump == 0

@@ -165,15 +165,6 @@ def summarize(run_dir: Path, extra: dict[str, Any] | None = None) -> dict[str, A
     return summary
 
 
-BRIDGE_FRAME_REFUSALS = (
-    "unknown_id",
-    "bad_length",
-    "bad_crc",
-    "repeated_counter",
-    "counter_jump",
-    "undecodable",
-)
-"""The bridge's frame checks (``FrameChecker``): a refused frame counts in one."""
 BRIDGE_SEQUENCE_REFUSALS = ("old_sample_frames", "seq_jump_frames")
 """The bridge's sequence window: frames behind the last sample or beyond the window."""
 
@@ -181,9 +172,9 @@ BRIDGE_SEQUENCE_REFUSALS = ("old_sample_frames", "seq_jump_frames")
 def bridge_refusals(bridge_stats: dict[str, Any]) -> dict[str, int]:
     """Every input the bridge refused, by reason, and its sequence resyncs (from its
     stats file's ``frames`` and ``bridge`` counters)."""
-    frames = bridge_stats.get("frames") or {}
+    frames = bridge_stats.get("frames") or {}  # the frame checks: all but these count refusals
     core = bridge_stats.get("bridge") or {}
-    out = {k: int(frames.get(k, 0)) for k in BRIDGE_FRAME_REFUSALS}
+    out = {k: int(v) for k, v in frames.items() if k not in ("received", "used")}
     out.update({k: int(core.get(k, 0)) for k in BRIDGE_SEQUENCE_REFUSALS})
     out["seq_resyncs"] = int(core.get("seq_resyncs", 0))
     return out
