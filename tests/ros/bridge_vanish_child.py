@@ -27,6 +27,7 @@ from std_srvs.srv import Trigger
 from elhs_core.node_params import BridgeParams
 from elhs_core.paramfile import load_params_file
 from elhs_core.params import from_mapping
+from elhs_daq_bridge.arming import Refusal
 from elhs_daq_bridge.bridge_core import ARMED
 from elhs_daq_bridge.bridge_node import BridgeNode
 from elhs_daq_bridge.emulator import Emulator
@@ -147,11 +148,17 @@ def main() -> int:
         spin(0.3)
         result["armed_by_itself"] = node.core.state == ARMED
         result["emulator_watchdog_trips"] = emu.counters["watchdog_trips"]
-        ok, why = arm()
+        for _ in range(20):  # as at the first arm: a refusal of a bench still settling
+            ok, why = arm()
+            refusal = Refusal.parse(why)
+            if ok or refusal is None or not refusal.reason.transient:
+                break
+            spin(0.1)
         result["rearmed"] = ok
         result["rearm_message"] = why
         spin(0.3)
         result["armed_after_rearm"] = node.core.state == ARMED
+        result["faults_after_rearm"] = list(node.core.faults)
         result["losses"] = node.link.losses
         result["transitions"] = node.counters.get("transitions", 0)
     finally:

@@ -34,7 +34,8 @@ def test_a_vanished_interface_faults_reconnects_and_stays_disarmed(
     assert r["emulator_watchdog_trips"] >= 1, r
     # one loss, one event; the operator arms again and it takes
     assert r["losses"] == 1, r
-    assert r["rearmed"] and r["armed_after_rearm"], r
+    assert r["rearmed"], r["rearm_message"]
+    assert r["armed_after_rearm"], r["faults_after_rearm"]
     # logged: armed, the loss (seen first by the receive or the send side, whichever
     # the scheduling makes first), the fault, the reconnection, armed again
     log = proc.stderr + proc.stdout
