@@ -33,6 +33,7 @@ from elhs_daq_bridge.bridge_node import BridgeNode
 from elhs_daq_bridge.emulator import Emulator
 from elhs_daq_bridge.udp_bus import LoopbackUdpBus
 from elhs_msgs.msg import ValveCommand
+from elhs_ros.node import prepare_loop
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -71,11 +72,15 @@ def main() -> int:
             f"bridge.channel:={here}>{there}",
             "-p",
             "bridge.reconnect_period_s:=0.2",
-            # this shared machine stalls for milliseconds: the watchdogs at 50 ms
+            # the emulator, the bridge and this loop share one Python process here, and
+            # the bridge's receive thread runs 20-100 ms behind the frames' arrival
+            # (measured); the sensor watchdog counts from the arrival, so at 50 ms it
+            # faulted 8 of 30 runs. The watchdogs have their own tests
+            # (tests/bridge/test_bridge_inputs.py); this one is about the bus vanishing
             "-p",
-            "bridge.command_timeout_s:=0.05",
+            "bridge.command_timeout_s:=0.3",
             "-p",
-            "bridge.sensor_timeout_s:=0.05",
+            "bridge.sensor_timeout_s:=0.3",
             # while the bus is gone the valve is at 0 V and the rod settles on its lower
             # end stop (-2.5 mm): the soft stroke reaches it, so that the re-arm this
             # test is about is not refused for the position (tests/bridge/test_arming.py)
@@ -95,6 +100,7 @@ def main() -> int:
 
     node.local_state_sink = answer
     node.core.accepting = True
+    prepare_loop(realtime=True)  # as the node's own process does (spin_nodes)
     result: dict[str, Any] = {}
 
     def spin(seconds: float, until: Any = None) -> bool:
@@ -160,6 +166,8 @@ def main() -> int:
         result["armed_after_rearm"] = node.core.state == ARMED
         result["faults_after_rearm"] = list(node.core.faults)
         result["losses"] = node.link.losses
+        result["bridge_counters"] = dict(node.core.counters)
+        result["frame_counters"] = dict(node.core.checker.counters)
         result["transitions"] = node.counters.get("transitions", 0)
     finally:
         node.on_stop(lambda t: None)

@@ -50,7 +50,7 @@ from elhs_ros import topics
 from elhs_ros.parameters import SuiteParameters
 from elhs_ros.sources import SourceGuard
 
-__all__ = ["ElhsNode", "Samples", "limit_math_threads", "spin_nodes"]
+__all__ = ["ElhsNode", "Samples", "limit_math_threads", "prepare_loop", "spin_nodes"]
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
@@ -385,6 +385,25 @@ def _realtime_priority() -> None:
         print(f"warning: ELHS_RT_PRIORITY={value} not applied: {exc}", file=sys.stderr)
 
 
+def prepare_loop(realtime: bool) -> None:
+    """What a process does once its nodes are built, before its 1 kHz loop: the pauses
+    that would otherwise come in the loop, taken now."""
+    # rclpy's logger finds its caller with inspect.getframeinfo, whose first call
+    # builds inspect's module-file cache: 48 ms of CPU here, and a 80-130 ms stall
+    # of the loop where a node first logged mid-run (an impostor's appearance).
+    # Built now, before the loop; a log call then costs about 1 ms.
+    inspect.getframeinfo(inspect.currentframe())  # type: ignore[arg-type]
+    # everything built so far lives for the whole run: keep it out of the
+    # collector's full passes (fewer, shorter pauses in the 1 kHz loop)
+    gc.collect()
+    gc.freeze()
+    if realtime:
+        # no automatic collection in the 1 kHz loop: its pauses made most of the
+        # latency tail (measured p99 1.2-1.4 ms with it, 0.84 ms without);
+        # refcounting frees the messages, and the few cycles are counted at exit
+        gc.disable()
+
+
 def spin_nodes(make_nodes: Callable[[], list[ElhsNode]], argv: Sequence[str] | None = None) -> int:
     """Create the nodes, spin them until SIGINT/SIGTERM or a node asks to stop; exit code."""
     args = list(sys.argv if argv is None else argv)
@@ -408,20 +427,7 @@ def spin_nodes(make_nodes: Callable[[], list[ElhsNode]], argv: Sequence[str] | N
         executor = _make_executor()
         for node in nodes:
             executor.add_node(node)
-        # rclpy's logger finds its caller with inspect.getframeinfo, whose first call
-        # builds inspect's module-file cache: 48 ms of CPU here, and a 80-130 ms stall
-        # of the loop where a node first logged mid-run (an impostor's appearance).
-        # Built now, before the loop; a log call then costs about 1 ms.
-        inspect.getframeinfo(inspect.currentframe())  # type: ignore[arg-type]
-        # everything built so far lives for the whole run: keep it out of the
-        # collector's full passes (fewer, shorter pauses in the 1 kHz loop)
-        gc.collect()
-        gc.freeze()
-        if any(n.mode == "realtime" for n in nodes):
-            # no automatic collection in the 1 kHz loop: its pauses made most of the
-            # latency tail (measured p99 1.2-1.4 ms with it, 0.84 ms without);
-            # refcounting frees the messages, and the few cycles are counted at exit
-            gc.disable()
+        prepare_loop(realtime=any(n.mode == "realtime" for n in nodes))
 
         def spin_once(timeout_s: float) -> None:
             executor.spin_once(timeout_sec=timeout_s)
