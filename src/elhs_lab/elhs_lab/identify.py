@@ -26,7 +26,6 @@ import math
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +38,7 @@ from elhs_core.errors import ParameterError
 from elhs_core.paramfile import load_params_file, render_params
 from elhs_core.params import PRESETS, SuiteParams, from_mapping
 from elhs_core.plant import Plant
+from elhs_lab.identification import CHANNELS, Identification
 from elhs_lab.identify_data import IdData, RefusedDataError, check, load_bag
 from elhs_lab.identify_model import (
     DEFAULT_FIT,
@@ -54,92 +54,12 @@ from elhs_lab.identify_model import (
 __all__ = ["Identification", "identified_params", "identify", "main", "write_outputs"]
 
 F64 = npt.NDArray[np.float64]
-CHANNELS = ("position_m", "p1_pa", "p2_pa")
 HORIZON_S = 1.0
 VALIDATION_FRACTION = 0.25
 MAX_NFEV = 40
 DIFF_STEP = 1e-4  # relative finite-difference step of the normalised parameters
-Z95 = 1.959964
 # samples of the equation error's derivatives: wider windows bias B and F_c (41: B +70 %)
 EE_WINDOW = 7
-
-
-@dataclass
-class Identification:
-    """The result of a fit: estimates, their uncertainty, the fit percentages."""
-
-    keys: list[str]
-    prior: F64
-    theta: F64
-    se: F64
-    corr: F64
-    lower: F64
-    upper: F64
-    base: SuiteParams
-    params: SuiteParams  # the parameter file written: base with the estimates
-    horizon_s: float
-    fit_estimation: list[float]
-    fit_validation: list[float]
-    fit_validation_free_run: list[float]
-    sources: list[str]
-    validation_sources: list[str]
-    samples: int
-    function_evaluations: int
-    wall_time_s: float
-    start: F64  # where the simulation-error fit started (equation-error friction)
-    status: str
-    series: dict[str, dict[str, F64]] = field(default_factory=dict)  # for the report
-
-    def estimates(self) -> list[dict[str, Any]]:
-        out = []
-        for i, key in enumerate(self.keys):
-            p = PARAMETERS[key]
-            v, se = float(self.theta[i]), float(self.se[i])
-            out.append(
-                {
-                    "key": key,
-                    "parameter": p.name,
-                    "unit": p.unit,
-                    "prior": float(self.prior[i]),
-                    "estimate": v,
-                    "standard_error": se,
-                    "ci95": [v - Z95 * se, v + Z95 * se],
-                    "relative_se_pct": 100.0 * se / abs(v) if v else math.inf,
-                    "change_from_prior_pct": (
-                        100.0 * (v / self.prior[i] - 1.0) if self.prior[i] else math.nan
-                    ),
-                    "at_bound": bool(
-                        np.isclose(v, self.lower[i], rtol=1e-6, atol=1e-15)
-                        or np.isclose(v, self.upper[i], rtol=1e-6, atol=1e-15)
-                    ),
-                }
-            )
-        return out
-
-    def as_dict(self) -> dict[str, Any]:
-        return {
-            "sources": self.sources,
-            "validation_sources": self.validation_sources,
-            "samples": self.samples,
-            "horizon_s": self.horizon_s,
-            "channels": list(CHANNELS),
-            "fit_pct": {
-                "estimation": dict(zip(CHANNELS, self.fit_estimation, strict=True)),
-                "validation": dict(zip(CHANNELS, self.fit_validation, strict=True)),
-                "validation_free_run": dict(
-                    zip(CHANNELS, self.fit_validation_free_run, strict=True)
-                ),
-            },
-            "estimates": self.estimates(),
-            "correlations": {
-                "keys": self.keys,
-                "matrix": [[float(c) for c in row] for row in self.corr],
-            },
-            "equation_error_start": dict(zip(self.keys, self.start.tolist(), strict=True)),
-            "function_evaluations": self.function_evaluations,
-            "wall_time_s": self.wall_time_s,
-            "optimizer_status": self.status,
-        }
 
 
 def _weights(records: Sequence[IdData]) -> F64:

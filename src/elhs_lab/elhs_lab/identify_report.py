@@ -7,16 +7,14 @@ from __future__ import annotations
 
 import datetime as dt
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from elhs_lab.figures import _figure, _plot, _png, _style
+from elhs_lab.identification import Identification
 from elhs_lab.report import CSS, _e, _img, _num
-
-if TYPE_CHECKING:
-    from elhs_lab.identify import Identification
 
 __all__ = ["residual_page", "response_page", "write_report"]
 
