@@ -33,7 +33,7 @@ from elhs_daq_bridge.bridge_node import BridgeNode
 from elhs_daq_bridge.emulator import Emulator
 from elhs_daq_bridge.udp_bus import LoopbackUdpBus
 from elhs_msgs.msg import ValveCommand
-from elhs_ros.node import prepare_loop
+from elhs_ros.node import limit_math_threads, prepare_loop, realtime_priority
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -47,6 +47,12 @@ def _free_port() -> int:
 
 
 def main() -> int:
+    # as the bridge's and the emulator's processes of a real-time run do (spin_nodes):
+    # SCHED_FIFO when the test's environment sets ELHS_RT_PRIORITY, before any thread
+    # starts so that all inherit it (beside a CPU hog at normal priority, at normal
+    # priority itself, this process once went 300 ms without a sensor frame handled)
+    limit_math_threads()
+    realtime_priority()
     here, there = _free_port(), _free_port()
     params = from_mapping(load_params_file(ROOT / "config" / "bench.yaml"))
     emu_bus = LoopbackUdpBus(f"{there}>{here}")

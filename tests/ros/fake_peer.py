@@ -21,10 +21,8 @@ Prints one line ``RESULT <json>``.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
-import os
 import sys
 import time
 from collections.abc import Callable
@@ -46,6 +44,7 @@ from elhs_msgs.msg import (
     PlantGroundTruth,
     ValveCommand,
 )
+from elhs_ros.node import realtime_priority
 
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 P_MID = 8.05e6
@@ -654,10 +653,7 @@ SCENARIOS: dict[str, tuple[Any, str, str]] = {
 
 def main(scenario: str) -> int:
     global _EXECUTOR
-    prio = os.environ.get("ELHS_RT_PRIORITY")
-    if prio:  # as the nodes: SCHED_FIFO before rclpy.init, so DDS threads inherit it
-        with contextlib.suppress(OSError):
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(prio)))
+    realtime_priority()  # as the nodes: before rclpy.init, so DDS threads inherit it
     func, name, namespace = SCENARIOS[scenario]
     rclpy.init()
     _EXECUTOR = SingleThreadedExecutor()

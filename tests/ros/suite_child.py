@@ -5,8 +5,8 @@ kills one of its processes mid-run.
 
 ``kill_recorder``: lockstep run, SIGKILL the recorder 0.6 s after it reported 1000
 states written, then stop the rest. ``kill_controller``: lockstep run with a 50 ms
-command timeout, SIGKILL the controller 1 s after the start, let the plant run on for
-1 s, stop everything.
+command timeout, SIGKILL the controller once the plant reported 1000 samples, let the
+plant run on until it reported 20 more timeout steps, stop everything.
 Prints one line ``RESULT <json>`` (run dir, kill time) and exits 0.
 """
 
@@ -22,20 +22,20 @@ from elhs_core.paramfile import load_params_file
 from elhs_core.params import from_mapping
 
 KILL_AFTER_STATES = 1000
+SAFE_STEPS_AFTER_KILL = 20
 
 
-def wait_recorded(suite: Suite, states: int, timeout_s: float) -> int:
-    """Spin the orchestrator until the recorder reports ``states`` state messages
-    written; the count it reported."""
+def wait_reported(suite: Suite, node: str, key: str, at_least: int, timeout_s: float) -> int:
+    """Spin the orchestrator until ``node`` reports (diagnostics, every second) the
+    counter ``key`` at ``at_least`` or more; the value it reported."""
     assert suite.monitor is not None
     end = time.monotonic() + timeout_s
-    key = "recorded /elhs/state"
     while time.monotonic() < end:
         suite.monitor.spin(0.1)
-        n = int(suite.monitor.value("recorder", key) or 0)
-        if n >= states:
+        n = int(suite.monitor.value(node, key) or 0)
+        if n >= at_least:
             return n
-    raise SystemExit(f"the recorder did not report {states} states in {timeout_s} s")
+    raise SystemExit(f"{node} did not report {key} >= {at_least} in {timeout_s} s")
 
 
 def main(scenario: str, out: Path) -> int:
@@ -54,15 +54,24 @@ def main(scenario: str, out: Path) -> int:
             # an event, not a time: the recorder says (diagnostics, every second) it
             # has written KILL_AFTER_STATES states, which a flush (every 0.5 s) must
             # then have put on disk before the kill 0.6 s later
-            result["recorded_before_kill"] = wait_recorded(suite, KILL_AFTER_STATES, 60.0)
+            result["recorded_before_kill"] = wait_reported(
+                suite, "recorder", "recorded /elhs/state", KILL_AFTER_STATES, 60.0
+            )
             time.sleep(0.6)
             result["kill_ns"] = time.time_ns()
             suite.kill("recorder")
         elif scenario == "kill_controller":
-            time.sleep(1.0)
+            # events, not times (beside a CPU hog a fixed 1 s after the kill saw 2 steps):
+            # the loop has run, then the plant says it stepped on the safe command
+            # SAFE_STEPS_AFTER_KILL times more than before the kill (one per 50 ms)
+            wait_reported(suite, "plant_sim", "seq", KILL_AFTER_STATES, 60.0)
+            assert suite.monitor is not None
+            before = int(suite.monitor.value("plant_sim", "timeout_steps") or 0)
             result["kill_ns"] = time.time_ns()
             suite.kill("controller")
-            time.sleep(1.0)
+            result["timeout_steps_reported"] = wait_reported(
+                suite, "plant_sim", "timeout_steps", before + SAFE_STEPS_AFTER_KILL, 60.0
+            )
         else:
             raise SystemExit(f"unknown scenario {scenario}")
         suite.stop()

@@ -113,14 +113,22 @@ def test_impostor_on_command_never_drives_the_valve_and_the_run_fails(
     assert len(truth) >= 5900, (len(truth), summary.get("missing_messages"), summary["timing"], out)
     assert 5.0 not in truth.values()
     assert all(abs(v) < 4.0 for v in truth.values()), max(truth.values(), key=abs)
-    # and what the states say it applied: never 5 V; from the plant's first refusal
-    # (when discovery has matched the impostor's writer: no message of it can be used
-    # before, the guard reads the matched count first; how soon is the scheduling's,
-    # 0-161 samples here, 1160 with a CPU hog beside the test) until it left: the safe
-    # command, refused, every sample
+    # and what the states say it applied: never 5 V; from the plant's first refusal of
+    # the intruder (when discovery has matched the impostor's writer: no message of it
+    # can be used before, the guard reads the matched count first; how soon is the
+    # scheduling's, 0-161 samples here, 1160 with a CPU hog beside the test) until it
+    # left: the safe command, refused, every sample. The intruder's refusal is the safe
+    # command with FLAG_COMMAND_REFUSED alone; a refusal of one of the controller's own
+    # commands by the sequence window (late beside a CPU hog) sets FLAG_COMMAND_REFUSED
+    # on a sample that applies the held command, so it does not mark the guard in force
     states = {m.seq: m for m in msgs["/elhs/state"]}
     assert all(m.valve_command_v != 5.0 for m in states.values())
-    refused_from = min(k for k, m in states.items() if k >= sent[0] and m.flags & CMD_REFUSED)
+    verdict = SAFE_ACTIVE | CMD_REFUSED | CMD_TIMEOUT | CMD_INVALID
+    refused_from = min(
+        k
+        for k, m in states.items()
+        if k >= sent[0] and m.flags & verdict == SAFE_ACTIVE | CMD_REFUSED
+    )
     print(f"first refusal {refused_from - sent[0]} samples after the first foreign message")
     assert refused_from < sent[-1], (refused_from, sent[-1])
     during = [states[k] for k in range(refused_from, sent[-1]) if k in states]

@@ -21,7 +21,8 @@ CHILD = Path(__file__).with_name("bridge_vanish_child.py")
 def test_a_vanished_interface_faults_reconnects_and_stays_disarmed(
     ros_child_env: dict[str, str],
 ) -> None:
-    r, proc = run_child(CHILD, [], ros_child_env)
+    # real-time priority, as the bridge's process of a real-time run has
+    r, proc = run_child(CHILD, [], {**ros_child_env, "ELHS_RT_PRIORITY": "20"})
     assert r["armed"] and r["armed_after_0_5_s"], r
     # noticed at once (the receive thread's error), a fault latched: the valve safe
     assert r["noticed"] and r["noticed_after_s"] < 0.5, r

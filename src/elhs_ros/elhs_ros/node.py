@@ -50,7 +50,14 @@ from elhs_ros import topics
 from elhs_ros.parameters import SuiteParameters
 from elhs_ros.sources import SourceGuard
 
-__all__ = ["ElhsNode", "Samples", "limit_math_threads", "prepare_loop", "spin_nodes"]
+__all__ = [
+    "ElhsNode",
+    "Samples",
+    "limit_math_threads",
+    "prepare_loop",
+    "realtime_priority",
+    "spin_nodes",
+]
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
@@ -374,8 +381,9 @@ def limit_math_threads() -> None:
         os.environ.setdefault(name, "1")
 
 
-def _realtime_priority() -> None:
-    """SCHED_FIFO at ``ELHS_RT_PRIORITY`` (1-99) when set, as on a real-time box."""
+def realtime_priority() -> None:
+    """SCHED_FIFO at ``ELHS_RT_PRIORITY`` (1-99) when set, as on a real-time box: for
+    the calling thread and the threads it starts from now on (call it first)."""
     value = os.environ.get("ELHS_RT_PRIORITY", "")
     if not value or value == "0":
         return
@@ -408,7 +416,7 @@ def spin_nodes(make_nodes: Callable[[], list[ElhsNode]], argv: Sequence[str] | N
     """Create the nodes, spin them until SIGINT/SIGTERM or a node asks to stop; exit code."""
     args = list(sys.argv if argv is None else argv)
     limit_math_threads()
-    _realtime_priority()  # before rclpy.init: the DDS threads inherit it
+    realtime_priority()  # before rclpy.init: the DDS threads inherit it
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = [False]
 
