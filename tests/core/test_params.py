@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
 
 from elhs_core.errors import ParameterError
+from elhs_core.paramfile import load_params_file, parse_set
 from elhs_core.params import flatten, from_mapping, preset, to_mapping
 
 
@@ -185,3 +187,21 @@ def test_every_leaf_is_declared_with_a_description() -> None:
     assert sum(len(leaves(hints[s])) for s in SuiteParams.SECTIONS) > 80
     for cls in NODE_SECTIONS.values():
         assert leaves(cls)
+
+
+def test_a_mistyped_yaml_file_or_set_value_is_one_line_naming_file_and_line(
+    tmp_path: Path,
+) -> None:
+    path = tmp_path / "p.yaml"
+    path.write_text("plant:\n  mass_kg: 4.5\n   substeps: 10\n")
+    with pytest.raises(ParameterError) as err:
+        load_params_file(path)
+    text = str(err.value)
+    assert "\n" not in text
+    assert text.startswith(f"--params = '{path}': must be valid YAML: line 3, column 12: "), text
+    with pytest.raises(ParameterError, match=r"^--params = .*must be a readable file"):
+        load_params_file(tmp_path / "missing.yaml")
+    with pytest.raises(ParameterError) as err:
+        parse_set(["controller.pid.kp=[1, 2"])
+    assert "\n" not in str(err.value)
+    assert str(err.value).startswith("--set = 'controller.pid.kp=[1, 2': the value must be valid")

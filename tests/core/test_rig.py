@@ -97,5 +97,5 @@ def test_not_a_mapping_and_unreadable(tmp_path: Path) -> None:
     bad.write_text("- 1\n- 2\n")
     with pytest.raises(ParameterError, match=r"^--rig = .*must hold a mapping"):
         load_rig(bad)
-    with pytest.raises(ParameterError, match=r"^--rig = .*readable YAML"):
+    with pytest.raises(ParameterError, match=r"^--rig = .*must be a readable file"):
         load_rig(tmp_path / "missing.yaml")

@@ -170,3 +170,11 @@ def test_rig_refusals_name_the_option(ros_child_env: dict[str, str], tmp_path: P
     assert line.startswith(
         f"error: bridge.interface = 'socketcan:nosuchcan9': cannot be opened ({bad}): "
     ), line
+    # a file a person mistyped: one line with the file, the line and what is wrong
+    bad.write_text(EXAMPLE.read_text().replace("  backend: daq\n", "  backend: daq\n   x: [1\n"))
+    line = _refused(env, tmp_path, "--plant", "rig", "--rig", str(bad))
+    assert line.startswith(f"error: --rig = '{bad}': must be valid YAML: line "), line
+    params = tmp_path / "params.yaml"
+    params.write_text("controller:\n  name: pid\n pid: {kp: 1\n")
+    line = _refused(env, tmp_path, "--params", str(params))
+    assert line.startswith(f"error: --params = '{params}': must be valid YAML: line 3, "), line

@@ -16,6 +16,7 @@ import yaml
 from elhs_core import schema
 from elhs_core.errors import ParameterError
 from elhs_core.params import SuiteParams, preset, to_mapping
+from elhs_core.yamlfile import read_yaml, yaml_error_text
 
 __all__ = [
     "load_params_file",
@@ -34,18 +35,18 @@ def parse_set(items: Sequence[str]) -> dict[str, Any]:
         key, sep, raw = item.partition("=")
         if not sep or not key:
             raise ParameterError("--set", item, "must look like section.name=value")
-        out[key.strip()] = yaml.safe_load(raw)
+        try:
+            out[key.strip()] = yaml.safe_load(raw)
+        except yaml.YAMLError as exc:
+            raise ParameterError(
+                "--set", item, f"the value must be valid YAML: {yaml_error_text(exc)}"
+            ) from exc
     return out
 
 
 def load_params_file(path: Path) -> dict[str, Any]:
     """A YAML parameter file: plain sections, or a ROS ``node: ros__parameters:`` file."""
-    try:
-        data = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise ParameterError(
-            "--params", str(path), f"must be a readable YAML file ({exc})"
-        ) from exc
+    data = read_yaml(path, "--params")
     if not isinstance(data, dict):
         raise ParameterError("--params", str(path), "must hold a mapping")
     if len(data) == 1:

@@ -27,8 +27,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from elhs_core import schema
 from elhs_core.errors import ParameterError
 from elhs_core.model import ModelParams
@@ -43,6 +41,7 @@ from elhs_core.params import (
     from_mapping,
     unknown_hint,
 )
+from elhs_core.yamlfile import parse_yaml, read_text
 
 __all__ = ["RIG_SECTIONS", "Rig", "load_rig", "rig_params"]
 
@@ -107,11 +106,8 @@ def _check(key: str, value: Any, allowed: str, ok: bool, path: Path) -> None:
 
 def load_rig(path: Path) -> Rig:
     """Read and validate a rig file; :class:`ParameterError` names the first bad field."""
-    try:
-        text = path.read_text()
-        data = yaml.safe_load(text)
-    except (OSError, yaml.YAMLError) as exc:
-        raise ParameterError("--rig", str(path), f"must be a readable YAML file ({exc})") from exc
+    text = read_text(path, "--rig")
+    data = parse_yaml(text, path, "--rig")
     if not isinstance(data, dict):
         raise ParameterError("--rig", str(path), "must hold a mapping of sections")
     for key, value in data.items():
