@@ -43,6 +43,7 @@
       lockstep_timeout_s: 2.0
       sensor_seq_window: 3
       sensor_resync_samples: 5
+      implausible_samples_max: 10
       max_command_v: 10.0
       slew_rate_v_s: 5000.0
       soft_stroke_min_m: -0.0015

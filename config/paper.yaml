@@ -84,6 +84,9 @@
       pressure_max_pa: 25000000.0
       velocity_max_m_s: 5.0
       glitch_tolerance_m: 0.0005
+      acceleration_max_m_s2: 2000.0
+      supply_margin_pa: 1500000.0
+      pressure_rate_max_pa_s: 30000000000.0
     controller:
       name: gismc_ppc
       u_max_v: 10.0

@@ -6,24 +6,37 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
+from elhs_core.model import ModelParams
 from elhs_core.node_params import BridgeParams
+from elhs_core.params import LimitsParams
 from elhs_daq_bridge.bridge_core import BridgeCore, Frame
 from elhs_daq_bridge.frames import SENSORS_A, SENSORS_B, Calibration, Codec
 
 
 def make_core(lockstep: bool = False, **changes: Any) -> BridgeCore:
+    """The bench's bridge core: its limits and the model's supply pressure, as the node
+    builds it; ``changes`` to the bridge parameters."""
     b = dataclasses.replace(BridgeParams(), **changes)
-    return BridgeCore(Codec(), Calibration.from_params(b), b, lockstep=lockstep)
+    return BridgeCore(
+        Codec(),
+        Calibration.from_params(b),
+        b,
+        lockstep=lockstep,
+        limits=LimitsParams(),
+        supply_pa=ModelParams().supply_pressure_pa,
+    )
 
 
-def sensor_frames(core: BridgeCore, seq: int, x: float = 0.005, p: float = 8e6) -> list[Frame]:
+def sensor_frames(
+    core: BridgeCore, seq: int, x: float = 0.005, p: float = 8e6, p1: float | None = None
+) -> list[Frame]:
     cal = core.calibration
     c = core.codec
     a = c.encode(
         SENSORS_A,
         {
             "PositionVoltage": cal.position.to_volts(x),
-            "P1Voltage": cal.p1.to_volts(p),
+            "P1Voltage": cal.p1.to_volts(p if p1 is None else p1),
             "SampleSeq": seq,
             "AdcFault": 0,
         },

@@ -1,7 +1,7 @@
 # The example rig: a template for config/rigs/<your rig>.yaml (docs/bridge.md, the
 # procedure). Every field below must be given (in bridge, fd, data_bitrate,
-# reconnect_period_s, status_rate_hz, sensor_seq_window and sensor_resync_samples may
-# be left out); a missing, unknown or out-of-range
+# reconnect_period_s, status_rate_hz, sensor_seq_window, sensor_resync_samples and
+# implausible_samples_max may be left out); a missing, unknown or out-of-range
 # one stops the run before anything starts, naming it. SI units. These values are
 # the bench preset's cylinder behind the suite's DAQ (config/elhs_bench.dbc): check
 # each against your rig's data sheets and calibration before the first arm.
@@ -35,6 +35,9 @@ bridge:
   # samples of a new sequence, once the old one fell silent, that a DAQ restart takes
   # to be adopted [samples]; in [2, 1000]
   sensor_resync_samples: 5
+  # this many implausible samples in a row (limits.*: range, rate, acceleration,
+  # above supply) while armed latch a fault [samples]; in [1, 1000]
+  implausible_samples_max: 10
   # command clamp [V]; in (0, 10]
   max_command_v: 10.0
   # largest command change per second (10 V in 2 ms) [V/s]; > 0
@@ -117,6 +120,15 @@ limits:
   velocity_max_m_s: 5.0
   # position step allowed beyond velocity_max_m_s * period (noise, ADC) [m]; >= 0
   glitch_tolerance_m: 0.0005
+  # largest physical rod acceleration (P_s * A / m with margin): a position farther
+  # from the one the last speed predicts is a glitch [m/s^2]; > 0
+  acceleration_max_m_s2: 2000.0
+  # a chamber or supply pressure above model.supply_pressure_pa plus this is a sensor
+  # fault [Pa]; >= 0
+  supply_margin_pa: 1500000.0
+  # largest physical chamber pressure rate (beta_e / V_c * Q_max with margin; hoses
+  # make it far lower) [Pa/s]; > 0
+  pressure_rate_max_pa_s: 30000000000.0
 
 # the controller of this rig and its gains (make tune PARAMS=... on the identified
 # model; these: the tuned pidff of config/tuned_gains.yaml on the bench model)

@@ -61,10 +61,17 @@ def test_the_position_outside_the_soft_stroke_is_refused(x_m: float, shown: str)
 
 
 def test_over_pressure_is_refused_with_the_pressure() -> None:
-    core = make_core(over_pressure_pa=17e6)
-    t = fed(core, p=18e6)
+    core = make_core(over_pressure_pa=15e6)
+    t = fed(core, p=16.5e6)  # plausible (below the 16 MPa supply + 1.5 MPa), above the trip
     r = refused(core, t)
-    assert r.reason is ArmRefusal.PRESSURE and "P1 = 18.00 MPa" in r.detail, r.detail
+    assert r.reason is ArmRefusal.PRESSURE and "P1 = 16.50 MPa" in r.detail, r.detail
+
+
+def test_an_implausible_pressure_is_refused_as_an_invalid_sample() -> None:
+    core = make_core()
+    t = fed(core, p=18e6)  # above the supply + margin: a sensor fault, not a pressure
+    r = refused(core, t)
+    assert r.reason is ArmRefusal.SAMPLE_INVALID and "flags 0x6" in r.detail, r.detail
 
 
 def test_a_latched_estop_is_refused_until_released() -> None:

@@ -1,6 +1,6 @@
-"""The bridge's sensor inputs as guarded as the topics (issue 18, parts 1 and 3): the
-sequence window on SampleSeq, replays, a DAQ restart, and the watchdogs on the
-frames' arrival time. Logic only: every time is given, nothing waits."""
+"""The bridge's sensor inputs as guarded as the topics (issue 18, parts 1 to 3): the
+sequence window on SampleSeq, replays, a DAQ restart, the plausibility rules, and the
+watchdogs on the frames' arrival time. Logic only: every time is given, nothing waits."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ import can
 import pytest
 from bridge_samples import make_core, sensor_frames
 
+from elhs_core.flags import FLAG_P1_INVALID, FLAG_POSITION_INVALID
 from elhs_daq_bridge.bridge_core import ARMED, FAULT, BridgeCore, Frame
 from elhs_daq_bridge.bridge_node import _arrival
 
@@ -178,3 +179,55 @@ def test_after_a_silence_the_next_sample_ahead_is_taken_at_once() -> None:
     assert [s.daq_seq for s in out] == [34, 35] and out[0].flags == 0
     assert core.counters["seq_resyncs"] == 1 and core.counters["seq_jump_frames"] == 0
     assert any("resumed at SampleSeq 34" in e for e in core.events), core.events
+
+
+def run_samples(core: BridgeCore, k: int, frames_of: Any, n: int) -> list[Any]:
+    """Samples k..k+n-1 of ``frames_of(seq)``, each answered with 0.5 V; the published."""
+    published = []
+    for i in range(n):
+        t = (k + i) * DT
+        for s in feed(core, frames_of(k + i), t):
+            published.append(s)
+            core.on_command(0.5, s.seq, t, True)
+        core.tick(t + DT / 2)
+    return published
+
+
+def test_a_3_mm_jump_and_an_over_supply_pressure_are_flagged_not_used() -> None:
+    """The fault campaign's frames with a valid CRC, counter and SampleSeq: a position
+    3 mm off for one sample (the rod at rest cannot move that far in 1 ms) and P1 at
+    18 MPa (above the 16 MPa supply + 1.5 MPa). Each is published with its invalid bit
+    (the controller answers it with the safe command), counted by rule, and alone
+    latches nothing."""
+    core, k = armed_core()
+
+    def frames(seq: int) -> list[Frame]:
+        if seq == k + 5:
+            return sensor_frames(core, seq, x=0.008)
+        if seq == k + 10:
+            return sensor_frames(core, seq, p1=18e6)
+        return sensor_frames(core, seq)
+
+    published = run_samples(core, k, frames, 20)
+    flags = {s.daq_seq: s.flags for s in published}
+    assert flags[k + 5] == FLAG_POSITION_INVALID
+    assert flags[k + 10] == FLAG_P1_INVALID
+    assert all(f == 0 for q, f in flags.items() if q not in (k + 5, k + 10)), flags
+    c = core.counters
+    assert (c["implausible_samples"], c["implausible_rate"], c["implausible_range"]) == (2, 1, 1)
+    assert core.state == ARMED and not core.faults
+
+
+def test_implausible_samples_in_a_row_latch_a_fault() -> None:
+    core, k = armed_core(implausible_samples_max=10)
+    published = run_samples(core, k, lambda q: sensor_frames(core, q, p1=19e6), 9)
+    assert all(s.flags & FLAG_P1_INVALID for s in published)
+    assert core.state == ARMED  # nine in a row: not yet
+    run_samples(core, k + 9, lambda q: sensor_frames(core, q, p1=19e6), 1)
+    assert core.state == FAULT
+    assert core.faults == ["implausible sensor samples: 10 in a row (flags 0x2)"], core.faults
+    # a plausible sample in between starts the count again
+    core, k = armed_core(implausible_samples_max=3)
+    bad = {k, k + 1, k + 3, k + 4}
+    run_samples(core, k, lambda q: sensor_frames(core, q, p1=19e6 if q in bad else 8e6), 6)
+    assert core.state == ARMED and not core.faults

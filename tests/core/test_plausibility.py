@@ -30,6 +30,10 @@ class Limits:
     pressure_max_pa: float = 25e6
     velocity_max_m_s: float = 1.0  # 1 mm per sample at 1 kHz
     glitch_tolerance_m: float = 0.5e-3
+    # the bounds of issue 18 off unless a test sets them (Limits(...) below)
+    acceleration_max_m_s2: float = 1e12
+    supply_margin_pa: float = 1.5e6
+    pressure_rate_max_pa_s: float = 1e15
 
 
 P = 5e6  # a plausible pressure, Pa
@@ -176,3 +180,49 @@ def test_fuzz_never_raises() -> None:
         assert 0 <= flags <= 15
         if isinstance(vals[0], float) and not math.isfinite(vals[0]):
             assert flags & FLAG_POSITION_INVALID
+
+
+def test_a_rod_at_rest_cannot_be_3_mm_away_one_sample_later() -> None:
+    """The fault campaign's +3 mm jump: within the speed bound of this rod (5 m/s), not
+    within its acceleration bound (2000 m/s^2: 1 mm in 1 ms from rest, + 0.5 mm)."""
+    c = StateChecker(Limits(velocity_max_m_s=5.0, acceleration_max_m_s2=2000.0), DT_S)
+    for k in range(5):
+        assert c.check(k, 0.005, P, P) == 0
+    assert c.check(5, 0.008, P, P) == FLAG_POSITION_INVALID
+    assert c.counters["rate"] == 1
+    assert c.check(6, 0.005, P, P) == 0  # the stream goes on from the last good sample
+    assert c.check(7, 0.005 + 0.0014, P, P) == 0  # 1.4 mm < 1.5 mm: a real hard start
+
+
+def test_acceleration_bound_follows_a_moving_rod_and_its_stop() -> None:
+    c = StateChecker(Limits(velocity_max_m_s=5.0, acceleration_max_m_s2=2000.0), DT_S)
+    x = 0.0
+    for k in range(20):  # 1 m/s: 1 mm per sample, predicted from the last speed
+        assert c.check(k, x, P, P) == 0, k
+        x += 0.001
+    # an end stop: the rod stops dead (1 mm short of the prediction, allowed 1.5 mm)
+    assert c.check(20, x - 0.001, P, P) == 0
+    assert c.check(21, x - 0.001, P, P) == 0
+    # and a gap in the samples: the bound grows with the time since the reference
+    assert c.check(24, x - 0.001 + 0.0045, P, P) == 0  # 0.5 * 2000 * (3 ms)^2 = 9 mm
+    assert c.counters["rate"] == 0
+
+
+def test_a_pressure_above_the_supply_plus_margin_is_refused() -> None:
+    c = StateChecker(Limits(), DT_S, supply_pa=16e6)
+    assert c.pressure_high_pa == 17.5e6
+    assert c.check(0, 0.0, 17.4e6, P, supply_pa=16e6) == 0
+    assert c.check(1, 0.0, 18e6, P, supply_pa=16e6) == FLAG_P1_INVALID
+    assert c.check(2, 0.0, P, 18e6, supply_pa=18e6) == FLAG_P2_INVALID | FLAG_SUPPLY_INVALID
+    assert c.counters == {"range": 3, "rate": 0, "non_finite": 0}
+    # the range's own bound when it is lower
+    assert StateChecker(Limits(pressure_max_pa=10e6), DT_S, 16e6).pressure_high_pa == 10e6
+
+
+def test_pressure_rate() -> None:
+    c = StateChecker(Limits(pressure_rate_max_pa_s=1e10), DT_S)  # 10 MPa per sample
+    assert c.check(0, 0.0, 5e6, 5e6) == 0
+    assert c.check(1, 0.0, 14e6, 5e6) == 0
+    assert c.check(2, 0.0, 2e6, 5e6) == FLAG_P1_INVALID  # 12 MPa in 1 ms
+    assert c.check(3, 0.0, 2e6, 5e6) == 0  # 12 MPa in 2 ms from the last good one
+    assert c.counters == {"range": 0, "rate": 1, "non_finite": 0}

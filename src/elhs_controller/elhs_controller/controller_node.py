@@ -79,9 +79,7 @@ class ControllerNode(ElhsNode):
         self.lockstep = self.mode == "lockstep"
         node: ControllerNodeParams = self.cfg.section(ControllerNodeParams)
         self.stale_timeout_s = node.stale_timeout_s
-        self.gate = SampleGate(
-            p.limits, p.loop.period_s, self.common.seq_window, self.common.seq_resync_samples
-        )
+        self.gate = SampleGate.for_params(p, self.common.seq_window, self.common.seq_resync_samples)
         self.cmd_pub = self.stream_publisher(ValveCommand, topics.COMMAND)
         self.status_pub = self.stream_publisher(ControllerStatus, topics.STATUS, required=False)
         if subscribe:  # composed with the EDO, which hands both over directly

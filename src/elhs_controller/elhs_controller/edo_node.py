@@ -39,9 +39,7 @@ class EdoNode(ElhsNode):
         super().__init__("edo", ("loop", "model", "differentiator", "observer", "limits"))
         p = self.cfg.params
         self.estimator = make_estimator(p)
-        self.gate = SampleGate(
-            p.limits, p.loop.period_s, self.common.seq_window, self.common.seq_resync_samples
-        )
+        self.gate = SampleGate.for_params(p, self.common.seq_window, self.common.seq_resync_samples)
         self.pub = self.stream_publisher(ObserverEstimate, topics.ESTIMATE)
         self._state_guard = self.control_input(
             CylinderState, topics.STATE, self.on_state, self.common.state_source, not subscribe

@@ -232,6 +232,14 @@ class BridgeParams:
         ge=2,
         le=1000,
     )
+    implausible_samples_max: int = param(
+        10,
+        "this many published samples in a row with an invalid position or pressure (the "
+        "limits.* plausibility rules, or the DAQ's fault bit) while armed latch a fault",
+        "samples",
+        ge=1,
+        le=1000,
+    )
     max_command_v: float = param(10.0, "command clamp", "V", gt=0, le=10.0)
     slew_rate_v_s: float = param(
         5000.0, "largest command change per second (10 V in 2 ms)", "V/s", gt=0

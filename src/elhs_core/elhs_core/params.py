@@ -91,6 +91,25 @@ class LimitsParams:
     glitch_tolerance_m: float = param(
         0.5e-3, "position step allowed beyond velocity_max_m_s * period (noise, ADC)", "m", ge=0
     )
+    # the bench's P_s * A / m is 1420 m/s^2: no force the cylinder makes does more
+    acceleration_max_m_s2: float = param(
+        2000.0,
+        "largest physical rod acceleration: a position farther from the one the last "
+        "speed predicts is a glitch",
+        "m/s^2",
+        gt=0,
+    )
+    supply_margin_pa: float = param(
+        1.5e6,
+        "a chamber or supply pressure above model.supply_pressure_pa plus this is a sensor fault",
+        "Pa",
+        ge=0,
+    )
+    # the bench's beta_e / V_c * Q_max is 27 MPa per ms: on its stiff hydraulics only a
+    # step beyond the transducer's range is refused; hoses make a rig's bound far lower
+    pressure_rate_max_pa_s: float = param(
+        3.0e10, "largest physical chamber pressure rate: a bigger step is a glitch", "Pa/s", gt=0
+    )
 
     def __post_init__(self) -> None:
         schema.validate(self)

@@ -67,6 +67,7 @@ _BRIDGE_OPTIONAL = (
     "status_rate_hz",
     "sensor_seq_window",
     "sensor_resync_samples",
+    "implausible_samples_max",
 )
 _NAME = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 

@@ -15,6 +15,7 @@ One rule for every consumer of ``state`` (issue 7 sections 2-4), in this order:
 from __future__ import annotations
 
 import enum
+import math
 
 from elhs_core.flags import (
     FLAG_P1_INVALID,
@@ -22,7 +23,7 @@ from elhs_core.flags import (
     FLAG_POSITION_INVALID,
     FLAG_SENSOR_FAULT,
 )
-from elhs_core.params import LimitsParams
+from elhs_core.params import LimitsParams, SuiteParams
 from elhs_core.plausibility import StateChecker
 from elhs_core.streams import SeqGuard, SeqVerdict
 
@@ -42,10 +43,15 @@ class SampleGate:
     """Sequence window, source and plausibility of one consumer's ``state`` stream."""
 
     def __init__(
-        self, limits: LimitsParams, dt_s: float, seq_window: int, resync_samples: int
+        self,
+        limits: LimitsParams,
+        dt_s: float,
+        seq_window: int,
+        resync_samples: int,
+        supply_pa: float = math.inf,
     ) -> None:
         self.seq = SeqGuard(seq_window, resync_samples)
-        self.checker = StateChecker(limits, dt_s)
+        self.checker = StateChecker(limits, dt_s, supply_pa)
         self.counters: dict[str, int] = {
             "old_states": 0,
             "seq_jumps": 0,
@@ -53,6 +59,17 @@ class SampleGate:
             "invalid_states": 0,
         }
         self.last_flags = 0  # the invalid bits of the last UNSAFE sample
+
+    @classmethod
+    def for_params(cls, params: SuiteParams, seq_window: int, resync_samples: int) -> SampleGate:
+        """The gate of a run with ``params``: its limits, period and model supply."""
+        return cls(
+            params.limits,
+            params.loop.period_s,
+            seq_window,
+            resync_samples,
+            params.model.supply_pressure_pa,
+        )
 
     def admit(
         self,

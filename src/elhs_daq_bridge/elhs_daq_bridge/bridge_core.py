@@ -13,6 +13,13 @@
   by ``SampleSeq``; a sample is published when both sensor frames of it are in, or,
   if one never comes, when the next sample starts, with the missing channels NaN and
   flagged. ``seq`` counts published samples.
+* **Plausibility**: each sample passes the topics' rules
+  (:class:`elhs_core.plausibility.StateChecker` on ``limits.*``: range, a pressure
+  above the model's supply plus ``limits.supply_margin_pa``, the rod's speed and
+  acceleration, the pressure rate); an implausible channel is published NaN-free
+  with its FLAG_*_INVALID bit (the controller answers it with the safe command) and
+  counted by reason; ``bridge.implausible_samples_max`` invalid samples in a row
+  while armed latch a fault.
 * **Watchdogs** run on the frames' arrival time (the receive timestamp, not the time
   a frame is processed), so a queue of old frames does not look fresh, and only used
   frames feed the sensor watchdog: a stream of refused frames is a silent sensor.
@@ -24,7 +31,7 @@
   the preconditions (fresh, valid sensor frames, pressures below the trip, no estop);
   :meth:`disarm`, :meth:`estop` and every fault return to the safe command at once.
   Faults latch until the next successful :meth:`arm`: command watchdog, sensor
-  watchdog, over-pressure, bus fault.
+  watchdog, over-pressure, implausible samples, bus fault.
 * **Transitions** are appended to :attr:`events` once each, with their cause, for
   ``/rosout``, ``bridge_status`` and ``/diagnostics``.
 
@@ -47,6 +54,8 @@ from elhs_core.flags import (
     FLAG_SENSOR_FAULT,
     FLAG_SUPPLY_INVALID,
 )
+from elhs_core.params import LimitsParams
+from elhs_core.plausibility import StateChecker
 from elhs_core.streams import SeqGuard, SeqVerdict
 from elhs_core.valve_side import SAFE_COMMAND_V, Applied, ValveSide
 from elhs_daq_bridge.arming import ArmRefusal, Refusal
@@ -65,6 +74,7 @@ __all__ = ["ARMED", "DISARMED", "FAULT", "BridgeCore", "Frame", "Sample"]
 DISARMED, ARMED, FAULT = 0, 1, 2  # the same values as elhs_msgs/BridgeStatus.STATE_*
 ARM_COMMAND_TIMEOUT_S = 1.0  # armed, and no command at all for this long: a fault
 _SEQ_MOD = 1 << 16
+_INVALID = FLAG_POSITION_INVALID | FLAG_P1_INVALID | FLAG_P2_INVALID | FLAG_SENSOR_FAULT
 
 
 @dataclass(frozen=True)
@@ -95,6 +105,7 @@ class _Pending:
     a: dict[str, float] | None = None
     b: dict[str, float] | None = None
     t_first: float = 0.0
+    sample_index: int = 0  # SampleSeq unwrapped (the plausibility rules' time base)
 
 
 @dataclass
@@ -106,6 +117,8 @@ class BridgeCore:
     seq_window: int = 50
     period_s: float = 1e-3
     lockstep: bool = False
+    limits: LimitsParams = field(default_factory=LimitsParams)
+    supply_pa: float = math.inf  # the model's supply pressure (the plausibility bound)
     state: int = DISARMED
     estopped: bool = False
     faults: list[str] = field(default_factory=list)
@@ -141,6 +154,16 @@ class BridgeCore:
                 "seq_resyncs": 0,
             }
         )
+        self.plausibility = StateChecker(self.limits, self.period_s, self.supply_pa)
+        self.counters.update(
+            {
+                "implausible_samples": 0,
+                "implausible_range": 0,
+                "implausible_rate": 0,
+                "implausible_non_finite": 0,
+            }
+        )
+        self._invalid_run = 0  # published samples in a row with an invalid channel
         self._last_sensor_t = {SENSORS_A: -math.inf, SENSORS_B: -math.inf}
         self._last_sample: Sample | None = None
         self._sent_v = SAFE_COMMAND_V  # setpoint of the last valve frame
@@ -284,7 +307,8 @@ class BridgeCore:
             if len(self._unpublished) == 2:
                 a, b = self._unpublished[SENSORS_A], self._unpublished[SENSORS_B]
                 if a["SampleSeq"] == b["SampleSeq"]:
-                    self._last_received = self._sample(-1, _Pending(daq_seq, a, b))
+                    index = self.sequence.last or 0
+                    self._last_received = self._sample(-1, _Pending(daq_seq, a, b, 0.0, index))
             return []
         out: list[Sample] = []
         p = self._pending
@@ -295,7 +319,7 @@ class BridgeCore:
             else:
                 return []  # a frame of an older sample: too late
         if p is None:
-            p = self._pending = _Pending(daq_seq, t_first=now)
+            p = self._pending = _Pending(daq_seq, t_first=now, sample_index=self.sequence.last or 0)
         if name == SENSORS_A:
             p.a = signals
         else:
@@ -393,6 +417,11 @@ class BridgeCore:
             if math.isfinite(v) and v > self.params.over_pressure_pa and self.state == ARMED:
                 limit = self.params.over_pressure_pa / 1e6
                 self.fault(f"over-pressure: {v / 1e6:.2f} MPa > {limit:g} MPa")
+        invalid = sample.flags & _INVALID
+        self._invalid_run = self._invalid_run + 1 if invalid else 0
+        n = int(self.params.implausible_samples_max)
+        if self._invalid_run >= n and self.state == ARMED:
+            self.fault(f"implausible sensor samples: {n} in a row (flags {invalid:#x})")
         return sample
 
     def _sample(self, seq: int, p: _Pending) -> Sample:
@@ -409,14 +438,17 @@ class BridgeCore:
             ps = cal.supply.to_si(p.b["SupplyVoltage"])
             if p.b.get("AdcFault"):
                 flags |= FLAG_SENSOR_FAULT
-        for value, bit in (
-            (x, FLAG_POSITION_INVALID),
-            (p1, FLAG_P1_INVALID),
-            (p2, FLAG_P2_INVALID),
-            (ps, FLAG_SUPPLY_INVALID),
-        ):
-            if not math.isfinite(value):
-                flags |= bit
+        if not math.isfinite(ps):
+            flags |= FLAG_SUPPLY_INVALID  # not measured (its frame missing, a broken wire)
+        checker = self.plausibility
+        implausible = checker.check(p.sample_index, x, p1, p2, ps)
+        if implausible and seq >= 0:
+            c, k = self.counters, checker.counters
+            c["implausible_samples"] += 1
+            c["implausible_range"] = k["range"]
+            c["implausible_rate"] = k["rate"]
+            c["implausible_non_finite"] = k["non_finite"]
+        flags |= implausible
         return Sample(seq, p.daq_seq, x, p1, p2, ps, flags | self._applied_flags, self._applied_v)
 
     def sample_frames(self, sample: Sample, now: float) -> list[Frame]:

@@ -69,7 +69,9 @@ class BridgeNode(ElhsNode):
     is one thread and no DDS hop."""
 
     def __init__(self, local_commands: bool = False) -> None:
-        super().__init__("daq_bridge", ("loop", "plant"), (), (BridgeParams,))
+        super().__init__(
+            "daq_bridge", ("loop", "plant", "model", "limits"), (), (BridgeParams,)
+        )
         p = self.cfg.params
         b: BridgeParams = self.cfg.section(BridgeParams)
         self.bp = b
@@ -84,6 +86,8 @@ class BridgeNode(ElhsNode):
             seq_window=self.common.seq_window,
             period_s=p.loop.period_s,
             lockstep=self.mode == "lockstep",
+            limits=p.limits,
+            supply_pa=p.model.supply_pressure_pa,
         )
         self.lock = threading.RLock()  # composed: the chain re-enters it on the same thread
         self.state_pub = self.stream_publisher(CylinderState, topics.STATE)
@@ -386,6 +390,9 @@ class BridgeNode(ElhsNode):
             st.rejected_old_sample = c.counters["old_sample_frames"]
             st.rejected_seq_jump = c.counters["seq_jump_frames"]
             st.seq_resyncs = c.counters["seq_resyncs"]
+            st.implausible_samples = c.counters["implausible_samples"]
+            st.implausible_range = c.counters["implausible_range"]
+            st.implausible_rate = c.counters["implausible_rate"]
             st.incomplete_samples = c.counters["incomplete_samples"]
             st.bus_state = c.bus_state
             st.bus_error_frames = c.counters["bus_error_frames"]

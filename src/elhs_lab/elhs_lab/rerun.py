@@ -68,8 +68,8 @@ def open_loop(run: Run, params: SuiteParams) -> OpenLoop:
     dt_s = params.loop.period_s
     estimator = make_estimator(params)
     controller = make_controller(params)
-    gate_edo = SampleGate(params.limits, dt_s, common.seq_window, common.seq_resync_samples)
-    gate_ctl = SampleGate(params.limits, dt_s, common.seq_window, common.seq_resync_samples)
+    gate_edo = SampleGate.for_params(params, common.seq_window, common.seq_resync_samples)
+    gate_ctl = SampleGate.for_params(params, common.seq_window, common.seq_resync_samples)
     cols = {k: state.col(k) for k in ("seq", "position_m", "p1_pa", "p2_pa", "flags")}
     supply = state.col("supply_pressure_pa")
     valve = state.col("valve_command_v")

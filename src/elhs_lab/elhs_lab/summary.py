@@ -165,8 +165,15 @@ def summarize(run_dir: Path, extra: dict[str, Any] | None = None) -> dict[str, A
     return summary
 
 
-BRIDGE_SEQUENCE_REFUSALS = ("old_sample_frames", "seq_jump_frames")
-"""The bridge's sequence window: frames behind the last sample or beyond the window."""
+BRIDGE_SAMPLE_REFUSALS = (
+    "old_sample_frames",
+    "seq_jump_frames",
+    "implausible_range",
+    "implausible_rate",
+    "implausible_non_finite",
+)
+"""The bridge's sequence window (frames behind the last sample or beyond the window)
+and its plausibility rules (channels refused, by rule)."""
 
 
 def bridge_refusals(bridge_stats: dict[str, Any]) -> dict[str, int]:
@@ -175,7 +182,7 @@ def bridge_refusals(bridge_stats: dict[str, Any]) -> dict[str, int]:
     frames = bridge_stats.get("frames") or {}  # the frame checks: all but these count refusals
     core = bridge_stats.get("bridge") or {}
     out = {k: int(v) for k, v in frames.items() if k not in ("received", "used")}
-    out.update({k: int(core.get(k, 0)) for k in BRIDGE_SEQUENCE_REFUSALS})
+    out.update({k: int(core.get(k, 0)) for k in BRIDGE_SAMPLE_REFUSALS})
     out["seq_resyncs"] = int(core.get("seq_resyncs", 0))
     return out
 

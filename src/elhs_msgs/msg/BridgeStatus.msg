@@ -26,6 +26,9 @@ uint64 rejected_undecodable
 uint64 rejected_old_sample      # SampleSeq behind the last sample: a replay, a late frame
 uint64 rejected_seq_jump        # SampleSeq beyond bridge.sensor_seq_window ahead
 uint32 seq_resyncs              # new SampleSeq sequences adopted (a DAQ restart)
+uint64 implausible_samples      # samples published with a channel the limits.* rules refused
+uint64 implausible_range        # channels outside their range (a pressure above supply + margin)
+uint64 implausible_rate         # channels faster than the rod's speed, acceleration, pressure rate
 uint64 incomplete_samples      # samples published with a channel missing (NaN, flagged)
 string bus_state               # active | error_passive | bus_off | disconnected
 uint32 bus_error_frames        # error frames seen
