@@ -87,6 +87,9 @@
       acceleration_max_m_s2: 2000.0
       supply_margin_pa: 1500000.0
       pressure_rate_max_pa_s: 30000000000.0
+    safe_stop:
+      hold_gain_v_m: 400.0
+      hold_max_v: 2.0
     controller:
       name: gismc_ppc
       u_max_v: 10.0

@@ -8,14 +8,17 @@ from typing import Any
 
 from elhs_core.model import ModelParams
 from elhs_core.node_params import BridgeParams
-from elhs_core.params import LimitsParams
+from elhs_core.params import LimitsParams, SafeStopParams
 from elhs_daq_bridge.bridge_core import BridgeCore, Frame
 from elhs_daq_bridge.frames import SENSORS_A, SENSORS_B, Calibration, Codec
 
 
-def make_core(lockstep: bool = False, **changes: Any) -> BridgeCore:
+def make_core(
+    lockstep: bool = False, stop: SafeStopParams | None = None, **changes: Any
+) -> BridgeCore:
     """The bench's bridge core: its limits and the model's supply pressure, as the node
-    builds it; ``changes`` to the bridge parameters."""
+    builds it, and the safe stop ``stop`` (None: no hold, every stop category 0);
+    ``changes`` to the bridge parameters."""
     b = dataclasses.replace(BridgeParams(), **changes)
     return BridgeCore(
         Codec(),
@@ -24,6 +27,8 @@ def make_core(lockstep: bool = False, **changes: Any) -> BridgeCore:
         lockstep=lockstep,
         limits=LimitsParams(),
         supply_pa=ModelParams().supply_pressure_pa,
+        hold_gain_v_m=stop.hold_gain_v_m if stop else 0.0,
+        hold_max_v=stop.hold_max_v if stop else 0.0,
     )
 
 

@@ -130,6 +130,17 @@ limits:
   # make it far lower) [Pa/s]; > 0
   pressure_rate_max_pa_s: 30000000000.0
 
+# the valve side's safe stop when the commands cannot be trusted (a command timeout, a
+# foreign publisher): a category 2 stop, a position hold where the rod was; without a
+# trusted position, category 0 (0 V, Enable 0, hydraulics off). docs/safety.md
+safe_stop:
+  # gain of the safe stop's position hold (0: no hold, every safe stop puts the valve
+  # at null); keep the hold loop far below the hydraulic resonance: gain x
+  # k_q sqrt(P_s / 2) / A (here 90 1/s) well under 2 zeta w_h [V/m]; >= 0
+  hold_gain_v_m: 400.0
+  # largest command of the safe stop's position hold [V]; in [0, 10]
+  hold_max_v: 2.0
+
 # the controller of this rig and its gains (make tune PARAMS=... on the identified
 # model; these: the tuned pidff of config/tuned_gains.yaml on the bench model)
 controller:

@@ -32,7 +32,7 @@ from elhs_core.paramfile import load_params_file
 from elhs_core.params import from_mapping
 
 # CylinderState flags
-SAFE_ACTIVE, CMD_INVALID, CMD_TIMEOUT, CMD_REFUSED = 64, 128, 256, 512
+SAFE_ACTIVE, CMD_INVALID, CMD_TIMEOUT, CMD_REFUSED, SAFE_HOLD = 64, 128, 256, 512, 1024
 # ValveCommand / ControllerStatus / ObserverEstimate flags
 CMD_SAFE = 4
 STATUS_INVALID_STATE, STATUS_SAFE = 16, 32
@@ -133,17 +133,26 @@ def test_impostor_on_command_never_drives_the_valve_and_the_run_fails(
     assert refused_from < sent[-1], (refused_from, sent[-1])
     during = [states[k] for k in range(refused_from, sent[-1]) if k in states]
     assert len(during) == sent[-1] - refused_from  # the bag holds each of those states
-    bad = [(m.seq, m.valve_command_v, m.flags) for m in during if m.valve_command_v != 0.0]
+    # the safe stop of a trusted position: category 2, the valve side's own position
+    # hold, never above its clamp, never the impostor's 5 V
+    params = from_mapping(load_params_file(run_dir / "params.yaml"))
+    hold_max = params.safe_stop.hold_max_v
+    bad = [(m.seq, m.valve_command_v) for m in during if not abs(m.valve_command_v) <= hold_max]
     assert not bad, (sent[0], sent[-1], bad[:20])
-    bad = [
-        (m.seq, m.flags) for m in during if not (m.flags & SAFE_ACTIVE and m.flags & CMD_REFUSED)
-    ]
+    want = SAFE_ACTIVE | CMD_REFUSED | SAFE_HOLD
+    bad = [(m.seq, m.flags) for m in during if m.flags & want != want]
     assert not bad, bad[:20]
     # the plant's input lags the valve side by the DAQ's I/O latency: the last command
     # before the refusal (the controller's, < 4 V above) is still in that pipe
-    lag = from_mapping(load_params_file(run_dir / "params.yaml")).plant.io_latency_samples
-    late = [(m.seq, truth[m.seq]) for m in during[lag:] if truth.get(m.seq, 0.0) != 0.0]
+    lag = params.plant.io_latency_samples
+    late = [(m.seq, truth[m.seq]) for m in during[lag:] if not abs(truth[m.seq]) <= hold_max]
     assert not late, late[:20]
+    # and the rod stayed where it was when the stop began (issue 18: it drifted into
+    # the lower end stop at 0 V), the true position, every sample of the window
+    where = {m.seq: m.position_m for m in msgs["/elhs/truth"]}
+    moved = max(abs(where[m.seq] - where[refused_from]) for m in during)
+    print(f"the rod held within {moved * 1e3:.3f} mm over {len(during)} samples")
+    assert moved < 0.5e-3, moved
     # the plant named the intruder on /diagnostics, at ERROR level
     assert r["plant_max_level"] == ERROR, r["plant_error_messages"]
     assert any("/impostor" in m for m in r["plant_error_messages"]), r["plant_error_messages"]

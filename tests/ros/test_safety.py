@@ -27,19 +27,19 @@ from suite_util import (
     wait_for,
 )
 
+from elhs_core.paramfile import load_params_file
+from elhs_core.params import from_mapping
+
 ROOT = Path(__file__).resolve().parents[2]
 CHILD = Path(__file__).with_name("suite_child.py")
 STATUS_STALE = 8  # ControllerStatus.FLAG_STALE_STATE
-STATE_SAFE_ACTIVE, STATE_CMD_INVALID, STATE_CMD_TIMEOUT = 64, 128, 256
+STATE_SAFE_ACTIVE, STATE_CMD_INVALID, STATE_CMD_TIMEOUT, STATE_SAFE_HOLD = 64, 128, 256, 1024
 
 
 def _daq() -> tuple[int, Any]:
     """The preset's DAQ output side: (I/O latency in samples, DAC quantiser): the ground
     truth's valve_command_applied_v of sample k + latency is the DAC of what the valve
     side applied over the step to sample k (the state's valve_command_v)."""
-    from elhs_core.paramfile import load_params_file
-    from elhs_core.params import from_mapping
-
     plant = from_mapping(load_params_file(ROOT / "config" / "bench.yaml")).plant
     q = 2.0 * plant.rated_voltage_v / 2**plant.dac_bits if plant.dac_bits else 0.0
     return plant.io_latency_samples, (lambda v: round(v / q) * q) if q else (lambda v: v)
@@ -156,11 +156,20 @@ def test_killed_controller_drives_the_valve_safe_and_the_bag_stays_readable(
     last_cmd = max(m.state_seq for m in msgs["/elhs/command"])
     after = [m for m in states if m.seq > last_cmd + 1]
     assert len(after) >= 5, "the plant did not keep stepping on the safe command"
-    assert all(m.flags & STATE_CMD_TIMEOUT and m.flags & STATE_SAFE_ACTIVE for m in after)
-    assert all(m.valve_command_v == 0.0 for m in after)
+    # the plant's own safe stop, without the controller: category 2 (the simulated
+    # sensor is trusted), the rod held where it was, the hold within its clamp
+    want = STATE_CMD_TIMEOUT | STATE_SAFE_ACTIVE | STATE_SAFE_HOLD
+    assert all(m.flags & want == want for m in after)
+    stop = from_mapping(load_params_file(run_dir / "params.yaml")).safe_stop
+    assert all(abs(m.valve_command_v) <= stop.hold_max_v for m in after)
     truth = {m.seq: m.valve_command_applied_v for m in msgs["/elhs/truth"]}
-    latency, _ = _daq()
-    assert all(truth[m.seq + latency] == 0.0 for m in after if m.seq + latency in truth)
+    latency, dac = _daq()
+    assert all(
+        truth[m.seq + latency] == dac(m.valve_command_v) for m in after if m.seq + latency in truth
+    )
+    where = {m.seq: m.position_m for m in msgs["/elhs/truth"]}
+    moved = max(abs(where[m.seq] - where[after[0].seq]) for m in after if m.seq in where)
+    assert moved < 0.5e-3, moved
 
 
 @pytest.mark.realtime

@@ -19,6 +19,7 @@ __all__ = [
     "FLAG_P2_INVALID",
     "FLAG_POSITION_INVALID",
     "FLAG_SAFE_COMMAND_ACTIVE",
+    "FLAG_SAFE_HOLD",
     "FLAG_SENSOR_FAULT",
     "FLAG_SUPPLY_INVALID",
     "as_float",
@@ -45,6 +46,10 @@ FLAG_COMMAND_TIMEOUT = 256
 """No valid command within the timeout (or none yet)."""
 FLAG_COMMAND_REFUSED = 512
 """Since the last sample a command was refused (future seq, too old, foreign publisher)."""
+FLAG_SAFE_HOLD = 1024
+"""With FLAG_SAFE_COMMAND_ACTIVE: the safe stop held the rod (category 2: the valve
+side's position hold on the trusted position, its voltage in valve_command_v); without
+it the safe stop was the valve at null (category 0)."""
 
 
 def as_int(value: object) -> int | None:

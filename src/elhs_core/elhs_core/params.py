@@ -39,6 +39,7 @@ __all__ = [
     "ControllerParams",
     "LimitsParams",
     "LoopParams",
+    "SafeStopParams",
     "SuiteParams",
     "build_section",
     "flatten",
@@ -122,6 +123,35 @@ class LimitsParams:
 
 
 @dataclass(frozen=True)
+class SafeStopParams:
+    """What the valve side does when the command cannot be trusted (issue 18 part 4,
+    IEC 60204-1 stop categories): while the position is trusted, a category 2 stop,
+    a proportional position hold where the rod was when the stop began; without a
+    trusted position, a category 0 stop, the valve at null
+    (:data:`elhs_core.valve_side.SAFE_COMMAND_V`) and the hydraulics off."""
+
+    SECTION: ClassVar[str] = "safe_stop"
+
+    # bench: 400 V/m x 0.226 m/s per V (k_q sqrt(P_s / 2) / A) = a 90 1/s position
+    # loop, below the hydraulic resonance (2 zeta w_h ~ 340 1/s at zeta 0.1); its steady
+    # offset is the voltage the null bias and the load need over the gain (0.17 mm
+    # measured on the bench preset, 0.37 mm at 200 V/m; tests/core/test_safe_stop.py)
+    hold_gain_v_m: float = param(
+        400.0,
+        "gain of the safe stop's position hold (0: no hold, every safe stop puts the valve "
+        "at null)",
+        "V/m",
+        ge=0,
+    )
+    hold_max_v: float = param(
+        2.0, "largest command of the safe stop's position hold", "V", ge=0, le=10.0
+    )
+
+    def __post_init__(self) -> None:
+        schema.validate(self)
+
+
+@dataclass(frozen=True)
 class ControllerParams:
     """Which law runs (``name``), its output limit, and every law's gains.
 
@@ -156,6 +186,7 @@ class SuiteParams:
     observer: ObserverParams = field(default_factory=ObserverParams)
     ppf: PpfParams = field(default_factory=PpfParams)
     limits: LimitsParams = field(default_factory=LimitsParams)
+    safe_stop: SafeStopParams = field(default_factory=SafeStopParams)
     controller: ControllerParams = field(default_factory=ControllerParams)
     trajectory: TrajectoryParams = field(default_factory=lambda: TrajectoryParams(name="sine"))
 
@@ -167,6 +198,7 @@ class SuiteParams:
         "observer",
         "ppf",
         "limits",
+        "safe_stop",
         "controller",
         "trajectory",
     )

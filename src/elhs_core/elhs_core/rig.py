@@ -35,6 +35,7 @@ from elhs_core.params import (
     CONTROLLER_NAMES,
     ControllerParams,
     LimitsParams,
+    SafeStopParams,
     SuiteParams,
     build_section,
     flatten,
@@ -50,12 +51,13 @@ RIG_SECTIONS = (
     "bridge",
     "model",
     "limits",
+    "safe_stop",
     "controller",
     "observer",
     "differentiator",
     "ppf",
 )
-_REQUIRED_SECTIONS = ("rig", "bridge", "model", "limits", "controller")
+_REQUIRED_SECTIONS = ("rig", "bridge", "model", "limits", "safe_stop", "controller")
 
 # the orchestrator's (one run's length, its start) and lockstep's: never a rig's
 _BRIDGE_NOT_IN_RIG = ("autostart", "stop_after_samples", "lockstep_timeout_s")
@@ -141,6 +143,7 @@ def load_rig(path: Path) -> Rig:
         bridge_params = build_section(BridgeParams, bridge, "bridge.")
         _require("model", flatten(data["model"]), ModelParams, path)
         _require("limits", flatten(data["limits"]), LimitsParams, path)
+        _require("safe_stop", flatten(data["safe_stop"]), SafeStopParams, path)
         core_tree = {s: data[s] for s in RIG_SECTIONS[2:] if s in data}
         ctl = flatten(data["controller"])
         for key in ("name", "u_max_v"):

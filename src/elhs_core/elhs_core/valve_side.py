@@ -20,11 +20,22 @@ Rules, in order (issue 7):
   command with ``FLAG_COMMAND_TIMEOUT``; a held voltage that is NaN/Inf or beyond the
   rated voltage gives the safe command with ``FLAG_COMMAND_INVALID``.
 
+The safe stop (issue 18 part 4, IEC 60204-1 stop categories): while the last
+published position is trusted (:meth:`ValveSide.published` with a finite position),
+every safe step is a **category 2 stop**: ``u = hold_gain_v_m * (x_hold - x)``,
+clamped to ``hold_max_v``, ``x_hold`` the position when the stop began
+(``FLAG_SAFE_HOLD``), so the rod comes to rest and stays there instead of drifting
+on the valve's null bias into an end stop. Without a trusted position, or with
+``hold_gain_v_m`` 0, it is a **category 0 stop**: :data:`SAFE_COMMAND_V`. The next
+command applied ends the stop. It needs nothing but the valve side's own samples: no
+controller.
+
 No method but the constructor raises, whatever int or float it is given.
 """
 
 from __future__ import annotations
 
+import enum
 import math
 from typing import NamedTuple
 
@@ -34,6 +45,7 @@ from elhs_core.flags import (
     FLAG_COMMAND_REFUSED,
     FLAG_COMMAND_TIMEOUT,
     FLAG_SAFE_COMMAND_ACTIVE,
+    FLAG_SAFE_HOLD,
 )
 from elhs_core.flags import as_float as _as_float
 from elhs_core.flags import as_int as _as_int
@@ -43,13 +55,24 @@ __all__ = [
     "FLAG_COMMAND_REFUSED",
     "FLAG_COMMAND_TIMEOUT",
     "FLAG_SAFE_COMMAND_ACTIVE",
+    "FLAG_SAFE_HOLD",
     "SAFE_COMMAND_V",
     "Applied",
+    "StopCategory",
     "ValveSide",
 ]
 
 SAFE_COMMAND_V = 0.0
 """The safe command, V: spool at null (0 V for a D633). Not a parameter."""
+
+
+class StopCategory(enum.IntEnum):
+    """How a safe stop stops (IEC 60204-1): category 0 removes the power at once (the
+    valve at null, the hydraulics off); category 2 keeps it and holds the rod."""
+
+    OFF = 0
+    HOLD = 2
+
 
 _FLAGS_MASK = 0xFFFFFFFF  # CylinderState.flags is a uint32
 
@@ -62,6 +85,7 @@ COUNTER_KEYS = (
     "malformed_commands",
     "timeout_steps",
     "safe_command_steps",
+    "hold_steps",
     "fresh_command_steps",
     "stale_command_steps",
     "steps",
@@ -88,6 +112,9 @@ class ValveSide:
         command_timeout_s: longest time a command is applied after its receipt, s.
         seq_window: how many samples a command may lag behind the last published
             sample and still be held.
+        hold_gain_v_m: gain of the category 2 stop's position hold, V/m (0: every safe
+            stop is category 0).
+        hold_max_v: largest command of the hold, V.
 
     Raises:
         ParameterError: a constructor argument is out of range.
@@ -98,13 +125,30 @@ class ValveSide:
             finite; they are refused like the others).
     """
 
-    def __init__(self, rated_voltage_v: float, command_timeout_s: float, seq_window: int) -> None:
+    def __init__(
+        self,
+        rated_voltage_v: float,
+        command_timeout_s: float,
+        seq_window: int,
+        hold_gain_v_m: float = 0.0,
+        hold_max_v: float = 0.0,
+    ) -> None:
         if not (math.isfinite(rated_voltage_v) and rated_voltage_v > 0):
             raise ParameterError("rated_voltage_v", rated_voltage_v, "must be finite and > 0")
         if not (math.isfinite(command_timeout_s) and command_timeout_s > 0):
             raise ParameterError("command_timeout_s", command_timeout_s, "must be finite and > 0")
         if isinstance(seq_window, bool) or not isinstance(seq_window, int) or seq_window < 0:
             raise ParameterError("seq_window", seq_window, "must be an integer >= 0")
+        if not (math.isfinite(hold_gain_v_m) and hold_gain_v_m >= 0):
+            raise ParameterError("safe_stop.hold_gain_v_m", hold_gain_v_m, "must be >= 0")
+        if not (math.isfinite(hold_max_v) and 0 <= hold_max_v <= rated_voltage_v):
+            raise ParameterError(
+                "safe_stop.hold_max_v", hold_max_v, f"must be in [0, {rated_voltage_v:g}] V"
+            )
+        self.hold_gain_v_m = float(hold_gain_v_m)
+        self.hold_max_v = float(hold_max_v)
+        self._x = math.nan  # the last published position, NaN when not trusted
+        self._hold_x = math.nan  # where the current category 2 stop holds the rod
         self.rated_voltage_v = float(rated_voltage_v)
         self.command_timeout_s = float(command_timeout_s)
         self.seq_window = seq_window
@@ -116,8 +160,10 @@ class ValveSide:
         self._held_invalid_counted = False
         self._refused_pending = False
 
-    def published(self, seq: int) -> None:
-        """Record that the valve side published sample ``seq`` (commands refer to it).
+    def published(self, seq: int, position_m: float = math.nan) -> None:
+        """Record that the valve side published sample ``seq`` (commands refer to it),
+        with its position when that is trusted (NaN: not trusted; the safe stop is then
+        category 0).
 
         A seq that steps back (a restarted valve side) drops a held command that refers
         to a sample after it, so that command cannot shadow the new stream. A seq that
@@ -126,6 +172,8 @@ class ValveSide:
         s = _as_int(seq)
         if s is None:
             return
+        x = _as_float(position_m)
+        self._x = x if math.isfinite(x) else math.nan
         self._k = s
         if self._held_seq is not None and self._held_seq > s:
             self._drop_held()
@@ -195,6 +243,7 @@ class ValveSide:
                 self._held_invalid_counted = True
             return self._safe(FLAG_COMMAND_INVALID, fresh=fresh)
         self.counters["fresh_command_steps" if fresh else "stale_command_steps"] += 1
+        self._hold_x = math.nan  # a command applied: any stop is over
         return Applied(v, self._take_refused(), fresh)
 
     def timeout_step(self) -> Applied:
@@ -215,9 +264,30 @@ class ValveSide:
 
     def _safe(self, flags: int, *, fresh: bool) -> Applied:
         self.counters["safe_command_steps"] += 1
-        return Applied(
-            SAFE_COMMAND_V, flags | FLAG_SAFE_COMMAND_ACTIVE | self._take_refused(), fresh
-        )
+        flags |= FLAG_SAFE_COMMAND_ACTIVE | self._take_refused()
+        v = self.hold_command(self._x)
+        if v is None:
+            return Applied(SAFE_COMMAND_V, flags, fresh)
+        self.counters["hold_steps"] += 1
+        return Applied(v, flags | FLAG_SAFE_HOLD, fresh)
+
+    def hold_command(self, position_m: float) -> float | None:
+        """The category 2 stop's command at ``position_m`` (its first call of a stop sets
+        where the rod is held); None for a category 0 stop (no trusted position, or no
+        hold), which also ends the hold: a later one holds where the rod is then."""
+        x = _as_float(position_m)
+        if self.hold_gain_v_m == 0.0 or not math.isfinite(x):
+            self._hold_x = math.nan
+            return None
+        if math.isnan(self._hold_x):
+            self._hold_x = x
+        u = self.hold_gain_v_m * (self._hold_x - x)
+        return max(-self.hold_max_v, min(self.hold_max_v, u))
+
+    def end_stop(self) -> None:
+        """The stop is over (the valve side applies a command again): the next one holds
+        where the rod is then."""
+        self._hold_x = math.nan
 
     def _take_refused(self) -> int:
         pending = self._refused_pending

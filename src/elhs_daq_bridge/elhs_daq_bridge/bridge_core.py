@@ -27,11 +27,21 @@
   (:class:`elhs_core.valve_side.ValveSide`, the same as ``plant_sim``'s), then the
   output limits: clamp to ``bridge.max_command_v``, slew rate, soft stroke limits
   (near an end a command that pushes further is cut to 0).
-* **Arming**: starts disarmed (valve frame: 0 V, ``Enable`` 0). :meth:`arm` checks
-  the preconditions (fresh, valid sensor frames, pressures below the trip, no estop);
-  :meth:`disarm`, :meth:`estop` and every fault return to the safe command at once.
-  Faults latch until the next successful :meth:`arm`: command watchdog, sensor
-  watchdog, over-pressure, implausible samples, bus fault.
+* **Arming**: starts disarmed (valve frame: 0 V, ``Enable`` 0, ``HydraulicEnable``
+  0). :meth:`arm` checks the preconditions (fresh, valid sensor frames, pressures
+  below the trip, position in the soft stroke, no estop); :meth:`disarm`,
+  :meth:`estop` and every fault stop at once. Faults latch until the next successful
+  :meth:`arm`: command watchdog, sensor watchdog, over-pressure, implausible samples,
+  bus fault.
+* **Stop categories** (IEC 60204-1, :class:`elhs_core.valve_side.StopCategory`): a
+  fault of the commands (the command watchdog, no command after arming, a foreign
+  publisher) while the position is trusted is a category 2 stop: every sample is
+  answered by the valve side's position hold (``safe_stop.*``, ``Enable`` 1,
+  ``FLAG_SAFE_HOLD``), without the controller, until the operator acts. Every other
+  stop, and a hold whose position stops being trusted (an invalid or stale position),
+  is category 0: 0 V, ``Enable`` 0, ``HydraulicEnable`` 0 (pump or blocking valve off).
+  A sample whose position the DAQ could not measure (its frame in, the value outside
+  the calibrated range: a broken wire) while armed is a fault at once.
 * **Transitions** are appended to :attr:`events` once each, with their cause, for
   ``/rosout``, ``bridge_status`` and ``/diagnostics``.
 
@@ -51,13 +61,14 @@ from elhs_core.flags import (
     FLAG_P2_INVALID,
     FLAG_POSITION_INVALID,
     FLAG_SAFE_COMMAND_ACTIVE,
+    FLAG_SAFE_HOLD,
     FLAG_SENSOR_FAULT,
     FLAG_SUPPLY_INVALID,
 )
 from elhs_core.params import LimitsParams
 from elhs_core.plausibility import StateChecker
 from elhs_core.streams import SeqGuard, SeqVerdict
-from elhs_core.valve_side import SAFE_COMMAND_V, Applied, ValveSide
+from elhs_core.valve_side import SAFE_COMMAND_V, Applied, StopCategory, ValveSide
 from elhs_daq_bridge.arming import ArmRefusal, Refusal
 from elhs_daq_bridge.frames import (
     CONFIG,
@@ -119,6 +130,8 @@ class BridgeCore:
     lockstep: bool = False
     limits: LimitsParams = field(default_factory=LimitsParams)
     supply_pa: float = math.inf  # the model's supply pressure (the plausibility bound)
+    hold_gain_v_m: float = 0.0  # safe_stop.*: the category 2 stop's position hold
+    hold_max_v: float = 0.0
     state: int = DISARMED
     estopped: bool = False
     faults: list[str] = field(default_factory=list)
@@ -128,7 +141,8 @@ class BridgeCore:
     def __post_init__(self) -> None:
         self.checker = FrameChecker(self.codec)
         timeout = self.params.lockstep_timeout_s if self.lockstep else self.params.command_timeout_s
-        self.valve = ValveSide(self.rated_voltage_v, timeout, self.seq_window)
+        self.valve = self._valve_side(timeout)
+        self.stop = StopCategory.OFF  # how the current stop (disarmed or fault) stops
         self.counters.update(
             {
                 "samples": 0,
@@ -137,6 +151,7 @@ class BridgeCore:
                 "bus_error_frames": 0,
                 "reconnects": 0,
                 "safe_frames": 0,
+                "hold_frames": 0,
             }
         )
         self._pending: _Pending | None = None
@@ -186,14 +201,63 @@ class BridgeCore:
     def _event(self, text: str) -> None:
         self.events.append(text)
 
-    def fault(self, cause: str) -> list[Frame]:
-        """Latch a fault (once per cause while latched): safe command at once."""
+    def _valve_side(self, timeout_s: float) -> ValveSide:
+        return ValveSide(
+            self.rated_voltage_v, timeout_s, self.seq_window, self.hold_gain_v_m, self.hold_max_v
+        )
+
+    def fault(self, cause: str, category: StopCategory = StopCategory.OFF) -> list[Frame]:
+        """Latch a fault (once per cause while latched) and stop at once: ``category``
+        HOLD (a fault of the commands) holds the rod while its position is trusted and
+        a hold is configured; anything else, or a second fault of another kind, is a
+        category 0 stop."""
         kind = cause.split(" (", 1)[0]  # "valve heartbeat lost (59 ms)": one fault
         if all(f.split(" (", 1)[0] != kind for f in self.faults):
             self.faults.append(cause)
             self._event(f"fault: {cause}")
+        hold = (
+            category is StopCategory.HOLD
+            and (self.state == ARMED or self.stop is StopCategory.HOLD)
+            and self._trusted_position() is not None
+            and self.hold_gain_v_m > 0
+        )
+        was_holding = self.state == FAULT and self.stop is StopCategory.HOLD
         self.state = FAULT
-        return self._safe_frames(self._sent_t)
+        if hold:
+            if not was_holding:
+                self.stop = StopCategory.HOLD
+                self._event("safe stop: category 2, the rod held where it is")
+            return self._hold_frames(self._sent_t)
+        return self._stop_off(self._sent_t)
+
+    def _stop_off(self, now: float) -> list[Frame]:
+        """Category 0: 0 V, Enable 0, hydraulics off."""
+        if self.stop is StopCategory.HOLD and self.state == FAULT:
+            self._event("safe stop: category 0 (the hold ended: position not trusted)")
+        self.stop = StopCategory.OFF
+        self.valve.end_stop()
+        return self._safe_frames(now)
+
+    def _trusted_position(self) -> float | None:
+        """The last sample's position when it may be held on: valid and fresh."""
+        s = self._last_sample
+        if s is None or s.flags & (FLAG_POSITION_INVALID | FLAG_SENSOR_FAULT):
+            return None
+        # (a stale one: the sensor watchdog ends the hold at the next tick)
+        return s.position_m if math.isfinite(s.position_m) else None
+
+    def _hold_frames(self, now: float) -> list[Frame]:
+        """Category 2: the valve side's position hold on the last (trusted) sample."""
+        x = self._trusted_position()
+        v = self.valve.hold_command(x if x is not None else math.nan)
+        if v is None:
+            return self._stop_off(now)
+        self.counters["hold_frames"] += 1
+        b = self.params
+        v = max(-b.max_command_v, min(b.max_command_v, v))
+        return self._valve_frame(
+            v, enable=True, flags=FLAG_SAFE_COMMAND_ACTIVE | FLAG_SAFE_HOLD, now=now
+        )
 
     def arm(self, now: float) -> tuple[bool, str, list[Frame]]:
         """Arm if every pre-arm check passes: (ok, reason, frames to send). The reason
@@ -206,7 +270,8 @@ class BridgeCore:
         self.faults.clear()
         self.state = ARMED
         self._ever_armed = True
-        self.valve = ValveSide(self.rated_voltage_v, self.valve.command_timeout_s, self.seq_window)
+        self.valve = self._valve_side(self.valve.command_timeout_s)
+        self.stop = StopCategory.OFF
         self._last_command_t = now
         self._commanded = False
         self._sent_v, self._sent_t = SAFE_COMMAND_V, now  # the slew limit starts from safe
@@ -267,10 +332,11 @@ class BridgeCore:
         return float(b.lockstep_timeout_s if self.lockstep else b.sensor_timeout_s)
 
     def disarm(self, cause: str = "operator") -> list[Frame]:
+        """The operator's stop: category 0, whatever held the rod before."""
         if self.state != DISARMED:
             self._event(f"disarmed: {cause}")
         self.state = DISARMED
-        return self._safe_frames(self._sent_t)
+        return self._stop_off(self._sent_t)
 
     def estop(self, active: bool) -> list[Frame]:
         if active and not self.estopped:
@@ -408,7 +474,8 @@ class BridgeCore:
             self.counters["incomplete_samples"] += 1
         sample = self._sample(seq, p)
         self._last_sample = sample
-        self.valve.published(seq)
+        trusted = not sample.flags & (FLAG_POSITION_INVALID | FLAG_SENSOR_FAULT)
+        self.valve.published(seq, sample.position_m if trusted else math.nan)
         n = int(self.params.stop_after_samples)
         if n and seq >= n - 1:  # the run's last sample: nothing after it is published
             self.done = True
@@ -417,6 +484,8 @@ class BridgeCore:
             if math.isfinite(v) and v > self.params.over_pressure_pa and self.state == ARMED:
                 limit = self.params.over_pressure_pa / 1e6
                 self.fault(f"over-pressure: {v / 1e6:.2f} MPa > {limit:g} MPa")
+        if self.state == ARMED and p.a is not None and not math.isfinite(sample.position_m):
+            self.fault("position not measured (the DAQ's value outside its calibrated range)")
         invalid = sample.flags & _INVALID
         self._invalid_run = self._invalid_run + 1 if invalid else 0
         n = int(self.params.implausible_samples_max)
@@ -458,6 +527,8 @@ class BridgeCore:
         holds its time until the bridge is armed)."""
         if self.state == ARMED or (self.lockstep and not self._ever_armed):
             return []
+        if self.state == FAULT and self.stop is StopCategory.HOLD:
+            return self._hold_frames(now)
         return self._safe_frames(now)
 
     # -- commands in -----------------------------------------------------------------
@@ -483,8 +554,14 @@ class BridgeCore:
     def _apply(self, applied: Applied, now: float) -> list[Frame]:
         v = applied.voltage_v
         flags = applied.flags
-        safe = bool(flags & FLAG_SAFE_COMMAND_ACTIVE)
-        if not safe:
+        # the valve side's own safe stop: its position hold (category 2) drives the
+        # valve, within the clamp; the valve at null (category 0) does not
+        hold = bool(flags & FLAG_SAFE_HOLD)
+        safe = bool(flags & FLAG_SAFE_COMMAND_ACTIVE) and not hold
+        if hold:
+            b = self.params
+            v = max(-b.max_command_v, min(b.max_command_v, v))
+        elif not safe:
             v = self._limit(v, now)
         frames = self._valve_frame(v, enable=not safe, flags=flags, now=now)
         if self.done and frames and self.state == ARMED:
@@ -521,15 +598,22 @@ class BridgeCore:
         daq_seq = s.daq_seq if s is not None else 0
         if self.lockstep and self._answered_daq == daq_seq:
             return []  # each sample is answered once: the emulator steps on it
+        # the hydraulics stay on while the valve is driven (armed, or a category 2 hold)
         data = self.codec.encode(
-            SETPOINT, {"SetpointVoltage": v, "Enable": int(enable), "SampleSeq": daq_seq}
+            SETPOINT,
+            {
+                "SetpointVoltage": v,
+                "Enable": int(enable),
+                "HydraulicEnable": int(enable),
+                "SampleSeq": daq_seq,
+            },
         )
         self._sent_v = v
         if math.isfinite(now):
             self._sent_t = now
         self._answered_daq = daq_seq
         self._applied_v = v
-        self._applied_flags = flags & FLAG_SAFE_COMMAND_ACTIVE
+        self._applied_flags = flags & (FLAG_SAFE_COMMAND_ACTIVE | FLAG_SAFE_HOLD)
         self.counters["frames_sent"] += 1
         return [Frame(self.codec.frame_id(SETPOINT), data)]
 
@@ -542,7 +626,15 @@ class BridgeCore:
     # -- watchdogs -------------------------------------------------------------------
     def tick(self, now: float) -> list[Frame]:
         """Periodic checks (the notifier never calls on silence): command and sensor
-        watchdogs while armed."""
+        watchdogs while armed; the sensor watchdog while a category 2 stop holds."""
+        if self.state == FAULT and self.stop is StopCategory.HOLD:
+            limit = self._fresh_limit()
+            for name, t in self._last_sensor_t.items():
+                if now - t > limit:
+                    return self.fault(
+                        f"sensor watchdog: {name} silent for {(now - t) * 1e3:.1f} ms"
+                    )
+            return []
         if self.state != ARMED:
             return []
         b = self.params
@@ -554,10 +646,12 @@ class BridgeCore:
             # nothing drives the valve until the first command after arming (its output
             # is still the safe one), so the watchdog starts with that command
             if now - self._last_command_t > max(ARM_COMMAND_TIMEOUT_S, cmd_limit):
-                return self.fault("no command within 1 s of arming")
+                return self.fault("no command within 1 s of arming", StopCategory.HOLD)
         elif now - self._last_command_t > cmd_limit:
             silent_ms = (now - self._last_command_t) * 1e3
-            return self.fault(f"command watchdog: no valid command for {silent_ms:.1f} ms")
+            return self.fault(
+                f"command watchdog: no valid command for {silent_ms:.1f} ms", StopCategory.HOLD
+            )
         sensor_limit = b.lockstep_timeout_s if self.lockstep else b.sensor_timeout_s
         for name, t in self._last_sensor_t.items():
             if now - t > sensor_limit:

@@ -41,6 +41,7 @@ from std_srvs.srv import Trigger
 from elhs_core.errors import ParameterError
 from elhs_core.node_params import BridgeParams
 from elhs_core.plant import Measurement
+from elhs_core.valve_side import StopCategory
 from elhs_daq_bridge.arming import ArmRefusal, Refusal
 from elhs_daq_bridge.bridge_core import ARMED, BridgeCore, Frame, Sample
 from elhs_daq_bridge.bus_link import BusLink
@@ -70,7 +71,7 @@ class BridgeNode(ElhsNode):
 
     def __init__(self, local_commands: bool = False) -> None:
         super().__init__(
-            "daq_bridge", ("loop", "plant", "model", "limits"), (), (BridgeParams,)
+            "daq_bridge", ("loop", "plant", "model", "limits", "safe_stop"), (), (BridgeParams,)
         )
         p = self.cfg.params
         b: BridgeParams = self.cfg.section(BridgeParams)
@@ -88,6 +89,8 @@ class BridgeNode(ElhsNode):
             lockstep=self.mode == "lockstep",
             limits=p.limits,
             supply_pa=p.model.supply_pressure_pa,
+            hold_gain_v_m=p.safe_stop.hold_gain_v_m,
+            hold_max_v=p.safe_stop.hold_max_v,
         )
         self.lock = threading.RLock()  # composed: the chain re-enters it on the same thread
         self.state_pub = self.stream_publisher(CylinderState, topics.STATE)
@@ -273,7 +276,7 @@ class BridgeNode(ElhsNode):
             self.mark("command_in", msg.state_seq, now)
         with self.lock:
             if not trusted and self.core.state == ARMED:
-                self._send(self.core.fault("foreign publisher on command"))
+                self._send(self.core.fault("foreign publisher on command", StopCategory.HOLD))
             frames = self.core.on_command(msg.voltage_v, msg.state_seq, now, trusted)
             self._send(frames)
         if frames:
@@ -340,7 +343,8 @@ class BridgeNode(ElhsNode):
             frames = self.core.tick(now)
             if self._cmd_guard.present and self.core.state == ARMED:
                 frames += self.core.fault(
-                    "foreign publisher on command: " + ", ".join(self._cmd_guard.present)
+                    "foreign publisher on command: " + ", ".join(self._cmd_guard.present),
+                    StopCategory.HOLD,
                 )
             self._send(frames)
         if not self.link.up:

@@ -7,7 +7,11 @@ them as ``DAQ_SENSORS_A``/``B`` (the ADC's quantisation is the DBC signal's), an
 valve input the DAQ drives from ``VALVE_SETPOINT`` frames. Like the real DAQ it checks
 every frame's CRC and alive counter, and it enforces its own output watchdog: no valid
 enabled setpoint for ``OutputWatchdogMs`` (set by ``DAQ_CONFIG``) and the output goes
-to 0 V, whatever the bridge does, also when the bridge process is killed.
+to 0 V and the hydraulic-enable output drops (a category 0 stop), whatever the
+bridge does, also when the bridge process is killed. ``HydraulicEnable`` 0 in a
+setpoint puts the valve input at 0 V too; the emulated cylinder has no blocking valve,
+so it is modelled as no valve flow (the rod still moves with its leakage and load),
+which is less than a real blocking valve's lock.
 
 Transports: ``--interface virtual`` (python-can's, within one process: tests),
 ``--interface udp --channel LOCAL_PORT>PEER_PORT`` (the suite's point-to-point bus over
@@ -122,6 +126,7 @@ class Emulator:
         self.output_v = SAFE_COMMAND_V
         self.enabled = False
         self.tripped = False
+        self.hydraulics = False  # the hydraulic-enable output (pump or blocking valve)
         self._last_setpoint_t = -math.inf
         self._answer: dict[int, float] = {}  # daq seq -> setpoint answering it
         self._lock = threading.Lock()
@@ -184,7 +189,9 @@ class Emulator:
                 v = float(sig["SetpointVoltage"])
                 v = max(-self.rated_v, min(self.rated_v, v))  # the DAC's range
                 self.enabled = bool(sig["Enable"])
-                self.output_v = v if self.enabled else SAFE_COMMAND_V
+                # a DBC without the hydraulic-enable output: the hydraulics are always on
+                self.hydraulics = bool(sig.get("HydraulicEnable", 1.0))
+                self.output_v = v if self.enabled and self.hydraulics else SAFE_COMMAND_V
                 self._last_setpoint_t = now
                 self.tripped = False
                 self._answer[int(sig["SampleSeq"])] = self.output_v
@@ -256,6 +263,7 @@ class Emulator:
                 "WatchdogTripped": int(self.tripped),
                 "OutputEnabled": int(self.enabled),
                 "Configured": int(self.configured),
+                "HydraulicEnabled": int(self.hydraulics),
                 "AppliedVoltage": self.output_v,
             }
         self._send(STATUS, sig)
@@ -283,6 +291,7 @@ class Emulator:
         would not have by the end of an output held for ``held_s`` from ``now``."""
         if self.enabled and now + held_s - self._last_setpoint_t > self.watchdog_s:
             self.enabled = False
+            self.hydraulics = False  # category 0: the DAQ's own stop
             self.output_v = SAFE_COMMAND_V
             self.tripped = True
             self.counters["watchdog_trips"] += 1

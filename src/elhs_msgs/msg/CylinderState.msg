@@ -14,6 +14,9 @@ uint32 FLAG_COMMAND_INVALID=128     # last command received was NaN/Inf/out of r
 uint32 FLAG_COMMAND_TIMEOUT=256     # no valid command arrived within the timeout
 uint32 FLAG_COMMAND_REFUSED=512     # since the last sample a command was refused (future or old
                                     # sample, or a foreign publisher on `command`)
+uint32 FLAG_SAFE_HOLD=1024          # with FLAG_SAFE_COMMAND_ACTIVE: a category 2 stop, the valve
+                                    # side holds the rod on its trusted position (the hold's
+                                    # voltage in valve_command_v); without: the valve at null
 
 std_msgs/Header header      # stamp: time of sampling; frame_id: sensor frame
 uint64 seq                  # sample sequence number (-), increases by one per sample
@@ -22,5 +25,5 @@ float64 p1_pa               # pressure in chamber 1 (Pa)
 float64 p2_pa               # pressure in chamber 2 (Pa)
 float64 supply_pressure_pa  # supply pressure (Pa); NaN when not measured
 float64 valve_command_v     # command the valve side applied over the period that ended at this
-                            # sample (V): the safe command when FLAG_SAFE_COMMAND_ACTIVE
+                            # sample (V): the safe stop's when FLAG_SAFE_COMMAND_ACTIVE
 uint32 flags                # bitwise OR of the FLAG_* constants above

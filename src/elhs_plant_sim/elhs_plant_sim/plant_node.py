@@ -23,16 +23,17 @@ late tick, no catch-up) and the held command does not age over the stall, which 
 recorded (``stalls`` in the stats file; ``elhs_lab.stalls`` names its cause).
 
 The valve side's rules are :class:`elhs_core.valve_side.ValveSide`'s, the same the
-CAN bridge and its emulator use: a command that is NaN, Inf or beyond
-+-plant.rated_voltage_v gives the safe command (0 V, spool centred) with
-FLAG_COMMAND_INVALID; a command for a sample not yet published or older than
-``seq_window`` samples is refused (FLAG_COMMAND_REFUSED) and never replaces the one
-held, so one bogus message cannot lock the loop out. Only ``command_source`` (the
+CAN bridge uses: a command that is NaN, Inf or beyond +-plant.rated_voltage_v gives
+the safe stop with FLAG_COMMAND_INVALID (on the simulated sensor, always trusted, a
+category 2 stop: the rod held where it was, FLAG_SAFE_HOLD; ``safe_stop.*``); a
+command for a sample not yet published or older than ``seq_window`` samples is
+refused (FLAG_COMMAND_REFUSED) and never replaces the one held, so one bogus message
+cannot lock the loop out. Only ``command_source`` (the
 controller the bring-up names) may publish on ``command``: while another publisher is
-matched there, every step applies the safe command with FLAG_COMMAND_REFUSED and the
+matched there, every step applies the safe stop with FLAG_COMMAND_REFUSED and the
 node reports the intruder on /diagnostics as an error. Each sample carries in
 ``valve_command_v`` what the valve applied over the period that ended at it, and
-FLAG_SAFE_COMMAND_ACTIVE when that was the safe command, so the EDO uses exactly
+FLAG_SAFE_COMMAND_ACTIVE when that was the safe stop's, so the EDO uses exactly
 what the valve had.
 """
 
@@ -75,7 +76,9 @@ class PlantSimNode(ElhsNode):
     goes to ``local_state_sink`` before it is published."""
 
     def __init__(self, local_commands: bool = False) -> None:
-        super().__init__("plant_sim", ("loop", "model", "plant"), (), (PlantSimParams,))
+        super().__init__(
+            "plant_sim", ("loop", "model", "plant", "safe_stop"), (), (PlantSimParams,)
+        )
         p = self.cfg.params
         ps: PlantSimParams = self.cfg.section(PlantSimParams)
         self.plant = make_plant(p, warm=True)
@@ -83,7 +86,11 @@ class PlantSimNode(ElhsNode):
         self.period_ns = round(1e9 / p.loop.rate_hz)
         self.n_steps = ps.steps if ps.steps > 0 else round(p.loop.duration_s * p.loop.rate_hz)
         self.valve = ValveSide(
-            p.plant.rated_voltage_v, ps.command_timeout_s, self.common.seq_window
+            p.plant.rated_voltage_v,
+            ps.command_timeout_s,
+            self.common.seq_window,
+            p.safe_stop.hold_gain_v_m,
+            p.safe_stop.hold_max_v,
         )
         self.counters = self.valve.counters  # one set of counters, on /diagnostics
         self.lockstep_timeout_s = ps.lockstep_timeout_s
@@ -169,7 +176,7 @@ class PlantSimNode(ElhsNode):
         applied = self._applied
         fill_state(self._state, y, stamp, applied.flags, applied.voltage_v)
         self.k = y.seq
-        self.valve.published(y.seq)
+        self.valve.published(y.seq, y.position_m)  # the simulated sensor: trusted
         self._published_at = time.monotonic()
         if not self.lockstep and self.record_latency:
             self._sent_at[y.seq] = self._published_at
