@@ -152,3 +152,6 @@
       excitation_f_max_hz: 80.0
       excitation_lines: 60
       excitation_ramp_s: 1.0
+      start_speed_max_m_s: 0.02
+      start_acceleration_max_m_s2: 0.2
+      start_tolerance_m: 5.0e-05

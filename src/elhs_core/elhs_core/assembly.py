@@ -17,7 +17,7 @@ from elhs_core.model import ModelParams
 from elhs_core.params import ControllerParams, SuiteParams
 from elhs_core.plant import Plant
 from elhs_core.ppf import PrescribedPerformance
-from elhs_core.trajectories import make_trajectory
+from elhs_core.trajectories import BumplessStart, make_trajectory
 
 __all__ = ["make_controller", "make_estimator", "make_law", "make_plant"]
 
@@ -60,7 +60,7 @@ def make_controller(params: SuiteParams) -> Controller:
     return Controller(
         c.name,
         make_law(params.model, c, params.loop.period_s),
-        make_trajectory(params.trajectory),
+        BumplessStart(make_trajectory(params.trajectory), params.trajectory),
         PrescribedPerformance(params.ppf),
         c.u_max_v,
     )

@@ -7,6 +7,12 @@ non-zero acceleration, ``eq38`` with a non-zero jerk, as their formulas do). At 
 jump (``transition_s = 0``) the value is taken from the right, i.e. ``r`` at the jump
 instant is the new level.
 
+A controller follows its trajectory through :class:`BumplessStart` (issue 17): the
+reference starts at the rod's measured position and joins the trajectory by a smooth
+transition whose speed and acceleration stay within ``start_speed_max_m_s`` and
+``start_acceleration_max_m_s2`` (10 mm in 1.1 s by default), so a run started away
+from the trajectory's start, on the rig or on the simulator, has no step.
+
 Shapes (``A`` = ``amplitude_m``, ``r0`` = ``offset_m``):
 
 ``square``
@@ -74,6 +80,7 @@ from elhs_core.schema import param
 
 __all__ = [
     "TRAJECTORY_NAMES",
+    "BumplessStart",
     "ChirpTrajectory",
     "ConstantTrajectory",
     "Eq38Trajectory",
@@ -168,6 +175,29 @@ class TrajectoryParams:
     )
     excitation_ramp_s: float = param(
         1.0, "excitation: fade-in from r0 at rest", "s", gt=0, runtime=True
+    )
+    start_speed_max_m_s: float = param(
+        0.02,
+        "bumpless start: largest speed of the transition from the measured position to "
+        "the trajectory",
+        "m/s",
+        gt=0,
+        runtime=True,
+    )
+    start_acceleration_max_m_s2: float = param(
+        0.2,
+        "bumpless start: largest acceleration of that transition",
+        "m/s^2",
+        gt=0,
+        runtime=True,
+    )
+    start_tolerance_m: float = param(
+        5e-5,
+        "bumpless start: a measured position this close to the trajectory's start joins it "
+        "at once (sensor noise; no transition)",
+        "m",
+        ge=0,
+        runtime=True,
     )
 
     def __post_init__(self) -> None:
@@ -560,6 +590,74 @@ _CLASSES: dict[str, type[Trajectory]] = {
     "constant": ConstantTrajectory,
     "excitation": ExcitationTrajectory,
 }
+
+
+def _smooth_maxima() -> tuple[float, float, float]:
+    """The largest magnitudes of the first three derivatives of :func:`_smooth` on
+    [0, 1] (on a fine grid)."""
+    best = [0.0, 0.0, 0.0]
+    for i in range(20001):
+        _, *d = _smooth(i / 20000)
+        best = [max(b, abs(v)) for b, v in zip(best, d, strict=True)]
+    return best[0], best[1], best[2]
+
+
+_S1_MAX, _S2_MAX, _S3_MAX = _smooth_maxima()
+
+
+class BumplessStart:
+    """A trajectory joined from the measured position (issue 17 part 7).
+
+    :meth:`anchor` at the first control step, with the measured position ``x0`` at
+    ``t0``: the reference is the trajectory plus an offset ``d0 = x0 - r(t0)`` that
+    fades to 0 by :func:`_smooth` over ``T``, the shortest time in which the offset's
+    own speed and acceleration stay within ``start_speed_max_m_s`` and
+    ``start_acceleration_max_m_s2``. The reference thus starts where the rod is and
+    has no step, whatever the trajectory's start. An offset within
+    ``start_tolerance_m`` (the sensor's noise) is no transition: the trajectory as is.
+    """
+
+    def __init__(self, trajectory: Trajectory, params: TrajectoryParams) -> None:
+        self.trajectory = trajectory
+        self.params = params
+        self.t0 = 0.0
+        self.offset_m = 0.0
+        self.duration_s = 0.0
+        self.anchored = False
+
+    def anchor(self, t0: float, position_m: float) -> None:
+        """Start the transition at ``t0`` from ``position_m`` (once; a non-finite
+        position leaves it for the next call)."""
+        if self.anchored or not (math.isfinite(t0) and math.isfinite(position_m)):
+            return
+        self.anchored = True
+        d0 = position_m - self.trajectory.sample(t0)[0]
+        p = self.params
+        if not abs(d0) > p.start_tolerance_m:
+            return
+        self.t0 = t0
+        self.offset_m = d0
+        self.duration_s = max(
+            _S1_MAX * abs(d0) / p.start_speed_max_m_s,
+            math.sqrt(_S2_MAX * abs(d0) / p.start_acceleration_max_m_s2),
+        )
+
+    def sample(self, t: float) -> Sample:
+        """The trajectory's sample plus the fading offset (module docstring units)."""
+        r, rd, rdd, rddd = self.trajectory.sample(t)
+        elapsed = t - self.t0
+        if self.duration_s == 0.0 or not 0.0 <= elapsed < self.duration_s:
+            return r, rd, rdd, rddd
+        d, dd, ddd, dddd = _move(self.offset_m, -self.offset_m, elapsed, self.duration_s)
+        return r + d, rd + dd, rdd + ddd, rddd + dddd
+
+    def jump_times(self, t_end: float) -> list[float]:
+        return self.trajectory.jump_times(t_end)
+
+    def restart(self) -> None:
+        """Anchored again at the next control step (a controller reset)."""
+        self.anchored = False
+        self.duration_s = 0.0
 
 
 def make_trajectory(params: TrajectoryParams) -> Trajectory:

@@ -8,6 +8,7 @@ from typing import NamedTuple, Protocol
 
 from elhs_core.observer import EdoState
 from elhs_core.ppf import PrescribedPerformance
+from elhs_core.trajectories import BumplessStart
 from elhs_core.valve_side import SAFE_COMMAND_V
 
 __all__ = [
@@ -128,6 +129,8 @@ class Controller:
         self.law.reset()
         self.ppf.restart(0.0)
         self.last_command_v = SAFE_COMMAND_V
+        if isinstance(self.reference, BumplessStart):
+            self.reference.restart()
 
     def compute(
         self,
@@ -146,7 +149,10 @@ class Controller:
         command.
         """
         start = time.perf_counter()
-        r, rd, rdd, rddd = self.reference.sample(t_s)
+        reference = self.reference
+        if isinstance(reference, BumplessStart) and not reference.anchored:
+            reference.anchor(t_s, position_m)  # the reference starts where the rod is
+        r, rd, rdd, rddd = reference.sample(t_s)
         upper, lower = self.ppf.bounds(t_s)
         error = position_m - r
         flags = state_flags & (FLAG_STALE_STATE | FLAG_INVALID_STATE)
