@@ -86,6 +86,12 @@ def test_a_rig_run_armed_by_the_operator_records_a_complete_bag(
     # hidden; anything else is a failure
     assert code in (0, 4), text
     assert "run: rig loopback" in text and "run: arming (--arm yes)" in text, text
+    # the pre-arm checks and their values, each passed, before the arm
+    checks = [ln for ln in text.splitlines() if ln.startswith("run:   ")]
+    for name in ("estop", "bus", "sensor_stale", "sample_invalid", "pressure", "position"):
+        assert any(ln.startswith(f"run:     {name}: ok: ") for ln in checks), (name, checks)
+    (ctl,) = [ln for ln in checks if ln.startswith("run:   controller: ")]
+    assert ctl.startswith("run:   controller: ok: ready, pidff: kd="), ctl
     assert summary["mode"] == "realtime" and summary["composed"] == "all"
     assert summary["missing_messages"] == 0, text
     # the bridge composed with EDO and controller, the recorder, and nothing else

@@ -78,10 +78,11 @@ from elhs_core.params import (
     SuiteParams,
     default_controller,
     from_mapping,
+    gains_text,
 )
 from elhs_core.rig import Rig, load_rig, rig_params
 from elhs_core.trajectories import TRAJECTORY_NAMES
-from elhs_daq_bridge.arming import Refusal
+from elhs_daq_bridge.arming import PRE_ARM_PREFIX, Refusal
 from elhs_lab.experiments import (
     TUNED_GAINS_FILE,
     GainSet,
@@ -523,24 +524,45 @@ class Suite:
         else:
             self.monitor.trigger("plant_sim/start")
 
-    def pre_arm_lines(self) -> list[str]:
-        """What the bridge reports before arming (its /diagnostics), for the operator."""
+    def pre_arm_checks(self) -> tuple[list[str], str]:
+        """The pre-arm checks for the operator, one line each: the bridge's (its
+        /diagnostics ``pre-arm *``, the checks ``~/arm`` makes) and the controller's
+        (ready, running the gains of this run's parameters: the rig file's). Also the
+        first failed check of the controller ("" when it passes)."""
         assert self.monitor is not None
         self.monitor.spin(0.6)  # one diagnostics period of the run's nodes
-        values = self.monitor.health.get(f"{NAMESPACE}/daq_bridge")
-        if values is None:
-            return ["daq_bridge: no diagnostics yet"]
-        lines = [f"daq_bridge: {values.message}"]
-        lines += [f"  {k}: {v}" for k, v in sorted(values.values.items())]
-        return lines
+        bridge = self.monitor.health.get(f"{NAMESPACE}/daq_bridge")
+        if bridge is None:
+            lines = ["daq_bridge: no diagnostics yet"]
+        else:
+            lines = [f"daq_bridge: {bridge.message}"]
+            lines += [
+                f"  {k.removeprefix(PRE_ARM_PREFIX)}: {v}"
+                for k, v in bridge.values.items()
+                if k.startswith(PRE_ARM_PREFIX)
+            ]
+        want = gains_text(self.params.controller)
+        ready = self.monitor.value("controller", "ready") == "true"
+        running = self.monitor.value("controller", "gains")
+        failed = ""
+        if not ready:
+            failed = "the controller is not ready (its inputs not all matched)"
+        elif running != want:
+            failed = f"the controller runs {running!r}, not this run's gains {want!r}"
+        shown = f"REFUSED: {failed}" if failed else f"ok: ready, {want}"
+        lines.append(f"controller: {shown}")
+        return lines, failed
 
     def _confirm_arm(self) -> None:
         """On a rig the run never arms by itself: the operator confirms in the terminal,
         or gave ``--arm yes`` (``ARM=yes``)."""
         assert self.rig is not None
-        print(f"run: rig {self.rig.name} ({self.rig.path}): before arming", flush=True)
-        for line in self.pre_arm_lines():
+        print(f"run: rig {self.rig.name} ({self.rig.path}): pre-arm checks", flush=True)
+        lines, failed = self.pre_arm_checks()
+        for line in lines:
             print(f"run:   {line}", flush=True)
+        if failed:
+            raise RuntimeError(f"not armed: {failed}")
         if self.arm_policy is ArmPolicy.YES:
             print("run: arming (--arm yes)", flush=True)
             return

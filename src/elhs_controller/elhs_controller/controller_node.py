@@ -47,7 +47,7 @@ from elhs_core.controllers.base import (
 )
 from elhs_core.node_params import ControllerNodeParams
 from elhs_core.observer import EdoState
-from elhs_core.params import SuiteParams
+from elhs_core.params import SuiteParams, gains_text
 from elhs_core.sample_gate import Admission, SampleGate
 from elhs_core.streams import SampleJoin
 from elhs_core.valve_side import SAFE_COMMAND_V
@@ -73,6 +73,7 @@ class ControllerNode(ElhsNode):
         )
         p = self.cfg.params
         self.controller: Controller = make_controller(p)
+        self.gains = gains_text(p.controller)  # on /diagnostics: what runs
         self.controller_name = p.controller.name
         self.trajectory_name = p.trajectory.name
         self.dt_s = p.loop.period_s
@@ -241,6 +242,7 @@ class ControllerNode(ElhsNode):
             self._candidate = None
             self.controller_name = params.controller.name
             self.trajectory_name = params.trajectory.name
+            self.gains = gains_text(params.controller)
             self.count("switches")
             self.get_logger().info(
                 f"switched to controller {self.controller_name}, trajectory "
@@ -255,6 +257,7 @@ class ControllerNode(ElhsNode):
     def diagnostic_values(self) -> dict[str, Any]:
         return {
             "controller": self.controller_name,
+            "gains": self.gains,
             "stale_commands_pending": self._stale_pending,
             "trajectory": self.trajectory_name,
             "last_seq": self._last_seq,

@@ -44,6 +44,7 @@ __all__ = [
     "build_section",
     "flatten",
     "from_mapping",
+    "gains_text",
     "preset",
     "to_mapping",
     "unknown_hint",
@@ -251,6 +252,14 @@ _BENCH_PLANT = PlantParams(
     pressure_noise_pa=2.0e4,
     adc_bits=16,
 )
+
+
+def gains_text(controller: ControllerParams) -> str:
+    """The active law's gains as one line, ``"pidff: kd=1.4e-05, ki=11133.2, ..."``
+    (the controller node reports it; the orchestrator compares it with the rig's)."""
+    gains = flatten(to_mapping(getattr(controller, controller.name)))
+    shown = ", ".join(f"{k}={v:.6g}" for k, v in sorted(gains.items()))
+    return f"{controller.name}: {shown}"
 
 
 def default_controller(trajectory: str) -> str:

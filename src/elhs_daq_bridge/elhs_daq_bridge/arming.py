@@ -10,7 +10,10 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
-__all__ = ["ArmRefusal", "Refusal"]
+__all__ = ["PRE_ARM_PREFIX", "ArmRefusal", "PreArmCheck", "Refusal"]
+
+PRE_ARM_PREFIX = "pre-arm "
+"""The bridge's ``/diagnostics`` keys of its pre-arm checks: ``pre-arm <check>``."""
 
 
 class ArmRefusal(enum.Enum):
@@ -37,6 +40,19 @@ class ArmRefusal(enum.Enum):
     def transient(self) -> bool:
         """A refusal that a bench still starting up gives; worth asking again."""
         return self in (ArmRefusal.SENSOR_STALE, ArmRefusal.NO_SAMPLE)
+
+
+@dataclass(frozen=True)
+class PreArmCheck:
+    """One pre-arm check with the value it judged (shown to the operator before arming,
+    on ``/diagnostics`` as ``pre-arm <check>``)."""
+
+    check: ArmRefusal
+    passed: bool
+    value: str
+
+    def line(self) -> str:
+        return f"{'ok' if self.passed else 'REFUSED'}: {self.value}"
 
 
 @dataclass(frozen=True)

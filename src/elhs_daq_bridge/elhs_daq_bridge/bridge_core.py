@@ -69,7 +69,7 @@ from elhs_core.params import LimitsParams
 from elhs_core.plausibility import StateChecker
 from elhs_core.streams import SeqGuard, SeqVerdict
 from elhs_core.valve_side import SAFE_COMMAND_V, Applied, StopCategory, ValveSide
-from elhs_daq_bridge.arming import ArmRefusal, Refusal
+from elhs_daq_bridge.arming import ArmRefusal, PreArmCheck, Refusal
 from elhs_daq_bridge.frames import (
     CONFIG,
     SENSORS_A,
@@ -290,41 +290,89 @@ class BridgeCore:
 
     def _arm_refusal(self, now: float) -> Refusal | None:
         """The first pre-arm check that fails, with its value (None: all pass)."""
-        if self.estopped:
-            return Refusal(
-                ArmRefusal.ESTOP, "emergency stop latched (publish false on estop first)"
-            )
-        if self.bus_state in ("bus_off", "disconnected"):
-            return Refusal(ArmRefusal.BUS, f"CAN bus {self.bus_state}")
-        s = self._last_sample or self._last_received
-        fresh_limit = self._fresh_limit()
-        for name, t in self._last_sensor_t.items():
-            if now - t > fresh_limit:
-                age = "never received" if t == -math.inf else f"{(now - t) * 1e3:.1f} ms old"
-                return Refusal(ArmRefusal.SENSOR_STALE, f"sensor frame {name} not fresh ({age})")
-        if s is None:
-            return Refusal(ArmRefusal.NO_SAMPLE, "no sensor sample yet")
-        invalid = s.flags & (
-            FLAG_POSITION_INVALID | FLAG_P1_INVALID | FLAG_P2_INVALID | FLAG_SENSOR_FAULT
-        )
-        if invalid:
-            return Refusal(
-                ArmRefusal.SAMPLE_INVALID, f"the last sample is invalid (flags {invalid:#x})"
-            )
-        b = self.params
-        for name, v in (("P1", s.p1_pa), ("P2", s.p2_pa), ("supply", s.supply_pa)):
-            if math.isfinite(v) and not 0.0 <= v <= b.over_pressure_pa:
-                limit = b.over_pressure_pa / 1e6
-                return Refusal(
-                    ArmRefusal.PRESSURE, f"{name} = {v / 1e6:.2f} MPa outside [0, {limit:g}] MPa"
-                )
-        if not b.soft_stroke_min_m <= s.position_m <= b.soft_stroke_max_m:
-            return Refusal(
-                ArmRefusal.POSITION,
-                f"position {s.position_m * 1e3:.2f} mm outside the soft stroke "
-                f"[{b.soft_stroke_min_m * 1e3:g}, {b.soft_stroke_max_m * 1e3:g}] mm",
-            )
+        for c in self.pre_arm_checks(now):
+            if not c.passed:
+                return Refusal(c.check, c.value)
         return None
+
+    def pre_arm_checks(self, now: float) -> list[PreArmCheck]:
+        """Every pre-arm check, in order, with its value (what the operator sees)."""
+        checks = [
+            PreArmCheck(
+                ArmRefusal.ESTOP,
+                not self.estopped,
+                "emergency stop latched (publish false on estop first)"
+                if self.estopped
+                else "emergency stop clear",
+            ),
+            PreArmCheck(
+                ArmRefusal.BUS,
+                self.bus_state not in ("bus_off", "disconnected"),
+                f"CAN bus {self.bus_state}",
+            ),
+        ]
+        fresh_limit = self._fresh_limit()
+        ages = []
+        stale = ""
+        for name, t in self._last_sensor_t.items():
+            age = "never received" if t == -math.inf else f"{(now - t) * 1e3:.1f} ms old"
+            ages.append(f"{name} {age}")
+            if now - t > fresh_limit and not stale:
+                stale = f"sensor frame {name} not fresh ({age})"
+        checks.append(
+            PreArmCheck(
+                ArmRefusal.SENSOR_STALE,
+                not stale,
+                stale or f"sensor frames fresh ({', '.join(ages)}; limit {fresh_limit * 1e3:g} ms)",
+            )
+        )
+        s = self._last_sample or self._last_received
+        checks.append(
+            PreArmCheck(
+                ArmRefusal.NO_SAMPLE,
+                s is not None,
+                "no sensor sample yet" if s is None else f"sample {s.daq_seq} (SampleSeq)",
+            )
+        )
+        if s is None:
+            return checks
+        invalid = s.flags & _INVALID
+        checks.append(
+            PreArmCheck(
+                ArmRefusal.SAMPLE_INVALID,
+                not invalid,
+                f"the last sample is invalid (flags {invalid:#x})"
+                if invalid
+                else "the last sample valid and plausible",
+            )
+        )
+        b = self.params
+        limit = b.over_pressure_pa / 1e6
+        outside = ""
+        shown = []
+        for name, v in (("P1", s.p1_pa), ("P2", s.p2_pa), ("supply", s.supply_pa)):
+            shown.append(f"{name} {v / 1e6:.2f}")
+            if math.isfinite(v) and not 0.0 <= v <= b.over_pressure_pa and not outside:
+                outside = f"{name} = {v / 1e6:.2f} MPa outside [0, {limit:g}] MPa"
+        checks.append(
+            PreArmCheck(
+                ArmRefusal.PRESSURE,
+                not outside,
+                outside or f"pressures {', '.join(shown)} MPa, under the {limit:g} MPa trip",
+            )
+        )
+        inside = b.soft_stroke_min_m <= s.position_m <= b.soft_stroke_max_m
+        stroke = f"[{b.soft_stroke_min_m * 1e3:g}, {b.soft_stroke_max_m * 1e3:g}] mm"
+        checks.append(
+            PreArmCheck(
+                ArmRefusal.POSITION,
+                inside,
+                f"position {s.position_m * 1e3:.2f} mm "
+                + ("inside" if inside else "outside")
+                + f" the soft stroke {stroke}",
+            )
+        )
+        return checks
 
     def _fresh_limit(self) -> float:
         """How old the last used sensor frame may be (the sensor watchdog's time)."""

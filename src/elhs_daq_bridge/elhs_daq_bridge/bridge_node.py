@@ -42,7 +42,7 @@ from elhs_core.errors import ParameterError
 from elhs_core.node_params import BridgeParams
 from elhs_core.plant import Measurement
 from elhs_core.valve_side import StopCategory
-from elhs_daq_bridge.arming import ArmRefusal, Refusal
+from elhs_daq_bridge.arming import PRE_ARM_PREFIX, ArmRefusal, Refusal
 from elhs_daq_bridge.bridge_core import ARMED, BridgeCore, Frame, Sample
 from elhs_daq_bridge.bus_link import BusLink
 from elhs_daq_bridge.cia408 import (
@@ -418,6 +418,9 @@ class BridgeNode(ElhsNode):
         out.update({f"frames {k}": v for k, v in c.checker.counters.items()})
         out.update(c.counters)
         out.update({f"valve {k}": v for k, v in c.valve.counters.items()})
+        if c.state != ARMED:  # what an arm would check now, for the operator
+            for check in c.pre_arm_checks(time.monotonic()):
+                out[f"{PRE_ARM_PREFIX}{check.check.value}"] = check.line()
         return out
 
     def on_stop(self, spin_once: Any) -> None:
