@@ -27,13 +27,14 @@ from std_srvs.srv import Trigger
 from elhs_core.node_params import BridgeParams
 from elhs_core.paramfile import load_params_file
 from elhs_core.params import from_mapping
+from elhs_core.realtime import limit_math_threads, realtime_priority
 from elhs_daq_bridge.arming import Refusal
 from elhs_daq_bridge.bridge_core import ARMED
 from elhs_daq_bridge.bridge_node import BridgeNode
 from elhs_daq_bridge.emulator import Emulator
 from elhs_daq_bridge.udp_bus import LoopbackUdpBus
 from elhs_msgs.msg import ValveCommand
-from elhs_ros.node import limit_math_threads, prepare_loop, realtime_priority
+from elhs_ros.node import prepare_loop
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -36,6 +36,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
+from elhs_core.realtime import realtime_priority
 from elhs_lab.stalls import read_steal_s
 from elhs_msgs.msg import (
     ControllerStatus,
@@ -44,7 +45,6 @@ from elhs_msgs.msg import (
     PlantGroundTruth,
     ValveCommand,
 )
-from elhs_ros.node import realtime_priority
 
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 P_MID = 8.05e6

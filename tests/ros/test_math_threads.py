@@ -8,7 +8,7 @@ import sys
 
 CHILD = """
 import os
-from elhs_ros.node import MATH_THREAD_VARIABLES, limit_math_threads
+from elhs_core.realtime import MATH_THREAD_VARIABLES, limit_math_threads
 for name in MATH_THREAD_VARIABLES:
     os.environ.pop(name, None)
 limit_math_threads()

@@ -56,7 +56,10 @@ def rig(ros_child_env: dict[str, str], tmp_path: Path) -> Iterator[Path]:
             "--ready-file",
             str(ready),
         ],
-        env=ros_child_env,
+        # a DAQ is real-time hardware: its stand-in at the critical path's SCHED_FIFO
+        # priority (at normal priority, beside the bridge's process at FIFO, it once
+        # went 5.4 ms without a sample right after the arm: a sensor watchdog fault)
+        env={**ros_child_env, "ELHS_RT_PRIORITY": "20"},
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from elhs_core.realtime import tight_timer_slack
 from elhs_lab.bagtable import BagError, RawTopic, read_raw
 
 __all__ = ["main", "qos_from_metadata"]
@@ -94,13 +95,6 @@ def _wait_until(t: float) -> None:
             return
         if left * 1e6 > SPIN_US:
             time.sleep(left - SPIN_US * 1e-6)
-
-
-def _tight_timer_slack() -> None:
-    with contextlib.suppress(Exception):
-        import ctypes
-
-        ctypes.CDLL(None).prctl(29, 1000, 0, 0, 0)  # PR_SET_TIMERSLACK, ns
 
 
 def make_parser() -> argparse.ArgumentParser:
@@ -194,7 +188,7 @@ def play(args: argparse.Namespace) -> dict[str, Any]:
 
     signal.signal(signal.SIGINT, _on_signal)
     signal.signal(signal.SIGTERM, _on_signal)
-    _tight_timer_slack()
+    tight_timer_slack()
     rate = 0.0 if args.fast else float(args.rate)
     sent = [0] * len(topics)
     lateness_us: list[float] = []

@@ -63,6 +63,7 @@ from elhs_core.errors import ParameterError
 from elhs_core.node_params import BridgeParams, node_section
 from elhs_core.paramfile import load_params_file, parse_set
 from elhs_core.params import SuiteParams, flatten, from_mapping
+from elhs_core.realtime import limit_math_threads, realtime_priority
 from elhs_core.valve_side import SAFE_COMMAND_V
 from elhs_daq_bridge.frames import (
     CONFIG,
@@ -408,6 +409,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--valve", choices=("daq", "canopen"), default="daq")
     parser.add_argument("--refuse-active", action="store_true", help="CiA 408 valve: never active")
     args = parser.parse_args(argv)
+    # the DAQ's stand-in is real-time hardware: SCHED_FIFO when ELHS_RT_PRIORITY is set
+    # (the orchestrator sets it for every process of a real-time run), before any thread
+    limit_math_threads()
+    realtime_priority()
     try:
         params, bridge = _params(args)
     except ParameterError as exc:

@@ -28,7 +28,6 @@ import contextlib
 import gc
 import inspect
 import json
-import os
 import signal
 import sys
 import time
@@ -46,18 +45,12 @@ from rclpy.signals import SignalHandlerOptions
 
 from elhs_core.errors import ParameterError
 from elhs_core.node_params import CommonNodeParams
+from elhs_core.realtime import limit_math_threads, realtime_priority, scheduler, tight_timer_slack
 from elhs_ros import topics
 from elhs_ros.parameters import SuiteParameters
 from elhs_ros.sources import SourceGuard
 
-__all__ = [
-    "ElhsNode",
-    "Samples",
-    "limit_math_threads",
-    "prepare_loop",
-    "realtime_priority",
-    "spin_nodes",
-]
+__all__ = ["ElhsNode", "Samples", "prepare_loop", "spin_nodes"]
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
@@ -273,7 +266,7 @@ class ElhsNode(Node):
             },
             # the trace and the timing series keep their first TRACE_MAX_SAMPLES only
             "series_full": any(x.full for x in self._series),
-            "scheduler": _scheduler(),
+            "scheduler": scheduler(),
         }
 
     # -- diagnostics ---------------------------------------------------------------
@@ -347,52 +340,6 @@ TRACE_MAX_SAMPLES = 600_000
 its first ten minutes, so that the node's memory stays bounded."""
 
 
-def _tight_timer_slack() -> None:
-    """1 us timer slack for this thread (Linux default 50 us): deadlines are kept closer."""
-    try:
-        import ctypes
-
-        ctypes.CDLL(None).prctl(29, 1000, 0, 0, 0)  # PR_SET_TIMERSLACK, ns
-    except (OSError, AttributeError):
-        pass
-
-
-def _scheduler() -> dict[str, Any]:
-    """The process's scheduling policy and priority (what ELHS_RT_PRIORITY obtained)."""
-    try:
-        policy = os.sched_getscheduler(0)
-        priority = os.sched_getparam(0).sched_priority
-    except (OSError, AttributeError):
-        return {"policy": "unknown", "priority": 0}
-    return {"policy": "fifo" if policy == os.SCHED_FIFO else "other", "priority": priority}
-
-
-MATH_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
-"""What keeps a BLAS library loaded from now on to one thread (unless the user set it)."""
-
-
-def limit_math_threads() -> None:
-    """One thread for the BLAS libraries loaded after this call (scipy's, loaded when a
-    valve model is discretised): a node's matrices are tiny, and a pool created after
-    ``ELHS_RT_PRIORITY`` would inherit SCHED_FIFO, where its workers' spin-waits starve
-    the other real-time processes (the layouts ``none`` and ``control`` at SCHED_FIFO
-    20 never got ready within 60 s with them)."""
-    for name in MATH_THREAD_VARIABLES:
-        os.environ.setdefault(name, "1")
-
-
-def realtime_priority() -> None:
-    """SCHED_FIFO at ``ELHS_RT_PRIORITY`` (1-99) when set, as on a real-time box: for
-    the calling thread and the threads it starts from now on (call it first)."""
-    value = os.environ.get("ELHS_RT_PRIORITY", "")
-    if not value or value == "0":
-        return
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(value)))
-    except (OSError, ValueError) as exc:
-        print(f"warning: ELHS_RT_PRIORITY={value} not applied: {exc}", file=sys.stderr)
-
-
 def prepare_loop(realtime: bool) -> None:
     """What a process does once its nodes are built, before its 1 kHz loop: the pauses
     that would otherwise come in the loop, taken now."""
@@ -440,7 +387,7 @@ def spin_nodes(make_nodes: Callable[[], list[ElhsNode]], argv: Sequence[str] | N
         def spin_once(timeout_s: float) -> None:
             executor.spin_once(timeout_sec=timeout_s)
 
-        _tight_timer_slack()
+        tight_timer_slack()
         while not stop[0] and not any(n.stop_requested for n in nodes):
             now = time.monotonic()
             wait = min(min(n.next_wake(now) for n in nodes), 0.05)
