@@ -46,7 +46,16 @@ def test_non_finite_input_gives_the_safe_command_and_a_fault(
 
 @pytest.mark.parametrize("name", CONTROLLER_NAMES)
 def test_command_is_saturated_and_flagged(name: str) -> None:
-    ctl = make_controller(from_mapping({"controller.name": name, "controller.u_max_v": 2.0}))
+    # (no bumpless start: it would start the reference at the rod, 200 mm off)
+    ctl = make_controller(
+        from_mapping(
+            {
+                "controller.name": name,
+                "controller.u_max_v": 2.0,
+                "trajectory.start_tolerance_m": 1.0,
+            }
+        )
+    )
     # a persistent 200 mm error (gismc_ppc's global surface starts at s = 0 and
     # p(t) hands the error over within a few hundred ms)
     outs = [

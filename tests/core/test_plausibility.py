@@ -200,7 +200,7 @@ def test_acceleration_bound_follows_a_moving_rod_and_its_stop() -> None:
     for k in range(20):  # 1 m/s: 1 mm per sample, predicted from the last speed
         assert c.check(k, x, P, P) == 0, k
         x += 0.001
-    # an end stop: the rod stops dead (1 mm short of the prediction, allowed 1.5 mm)
+    # an end stop: the rod stops dead, whatever its speed (any deceleration is physical)
     assert c.check(20, x - 0.001, P, P) == 0
     assert c.check(21, x - 0.001, P, P) == 0
     # and a gap in the samples: the bound grows with the time since the reference
@@ -226,3 +226,17 @@ def test_pressure_rate() -> None:
     assert c.check(2, 0.0, 2e6, 5e6) == FLAG_P1_INVALID  # 12 MPa in 1 ms
     assert c.check(3, 0.0, 2e6, 5e6) == 0  # 12 MPa in 2 ms from the last good one
     assert c.counters == {"range": 0, "rate": 1, "non_finite": 0}
+
+
+def test_an_impact_at_speed_is_plausible_a_reversal_is_not() -> None:
+    """Into an inelastic end stop at 2 m/s the rod stops within one sample (2 mm short
+    of where its speed would carry it); bouncing back 2 mm at once it cannot."""
+    c = StateChecker(Limits(velocity_max_m_s=5.0, acceleration_max_m_s2=2000.0), DT_S)
+    assert c.check(0, 0.000, P, P) == 0
+    assert c.check(1, 0.002, P, P) == 0  # 2 m/s: 2 mm in 1 ms (no speed known yet)
+    assert c.check(2, 0.004, P, P) == 0
+    assert c.check(3, 0.004, P, P) == 0  # the stop
+    c = StateChecker(Limits(velocity_max_m_s=5.0, acceleration_max_m_s2=2000.0), DT_S)
+    for k, x in enumerate((0.000, 0.002, 0.004)):
+        assert c.check(k, x, P, P) == 0
+    assert c.check(3, 0.002, P, P) == FLAG_POSITION_INVALID  # back 2 mm: 4 m/s reversed

@@ -394,6 +394,10 @@ def test_safe_command_is_no_parameter_and_a_switch_toward_it_is_always_taken(
         "controller.name:=pid",
         "-p",
         "controller.pid.kp:=500.0",
+        # the peer's rod sits 2 mm off the trajectory's start: without a bumpless start
+        # that is an error of 2 mm, so that the commands before the switch are not ~0 V
+        "-p",
+        "trajectory.start_tolerance_m:=1.0",
         log=tmp_path / "controller.log",
     )
     try:

@@ -52,10 +52,10 @@ def test_a_node_on_the_bus_gets_nothing_used_and_the_safe_stop_holds(
         cmd = commands[m.seq]
         assert cmd.flags & CMD_SAFE and cmd.voltage_v == 0.0, (m.seq, cmd.flags, cmd.voltage_v)
     assert bridge["implausible_rate"] >= 1 and bridge["implausible_range"] >= 1, bridge
-    assert not any(
-        abs(b.position_m - a.position_m) > 1.5e-3 and not b.flags & POSITION_INVALID
-        for a, b in zip(list(states.values()), list(states.values())[1:], strict=False)
-    )
+    # no unflagged sample jumps from the last unflagged one (the run stays below 0.2 m/s)
+    good = [m for m in states.values() if not m.flags & POSITION_INVALID]
+    steps = [abs(b.position_m - a.position_m) for a, b in zip(good, good[1:], strict=False)]
+    assert max(steps) < 1e-3, max(steps)
     # the intruder on command: the bridge stops, category 2, and holds the rod where it
     # was (measured position) until the end of the run, without the controller
     held = [m for m in states.values() if m.flags & SAFE_HOLD]

@@ -100,6 +100,7 @@ CONSTANTS: dict[str, dict[str, int]] = {
         "FLAG_COMMAND_INVALID": 128,
         "FLAG_COMMAND_TIMEOUT": 256,
         "FLAG_COMMAND_REFUSED": 512,
+        "FLAG_SAFE_HOLD": 1024,
     },
     "ValveCommand": {"FLAG_FAULT": 1, "FLAG_SATURATED": 2, "FLAG_SAFE_COMMAND": 4},
     "ObserverEstimate": {"FLAG_FAULT": 1, "FLAG_RESET": 2},

@@ -215,6 +215,7 @@ class ControllerNode(ElhsNode):
 
     def _try_switch(self, params: SuiteParams) -> str | None:
         candidate = make_controller(params)
+        candidate.continue_reference(self.controller)
         limit = float(self.cfg.section(ControllerNodeParams).max_switch_jump_v)
         if self._last_inputs is not None:
             trial = candidate.compute(*self._last_inputs)

@@ -120,10 +120,11 @@ class StateChecker:
           not increase (<= ref seq) skips the rate check; a seq that is not an integer
           skips it and does not become the reference;
         * acceleration (counted as rate): when the two last plausible positions are at
-          most 5 samples apart, their speed predicts this one: ``|position -
-          (reference + speed * T)| > acceleration_max_m_s2 * T**2 / 2 +
-          glitch_tolerance_m``, T the time since the reference (a rod at rest cannot be
-          3 mm away one sample later);
+          most 5 samples apart, their speed bounds this one: it must lie between the
+          reference (the rod stopped dead: an end stop decelerates it without bound)
+          and ``reference + speed * T`` (carried on), widened by
+          ``acceleration_max_m_s2 * T**2 / 2 + glitch_tolerance_m`` on each side, T the
+          time since the reference (a rod at rest cannot be 3 mm away 1 ms later);
         * pressure rate (counted as rate): ``|p - last plausible p| >
           pressure_rate_max_pa_s * dt_s * (seq - its seq)``, for P1 and P2.
         """
@@ -169,8 +170,11 @@ class StateChecker:
         speed = (self._ref_position_m - self._prev_position_m) / (self.dt_s * (ref_seq - prev))
         speed = max(-v_max, min(v_max, speed))
         t = self.dt_s * gap
-        predicted = self._ref_position_m + speed * t
-        return abs(x - predicted) <= 0.5 * _as_float(lim.acceleration_max_m_s2) * t * t + tol
+        # between stopped dead (an end stop takes any deceleration) and carried on at
+        # the last speed, widened by what the cylinder's own force can add or take
+        ends = (self._ref_position_m, self._ref_position_m + speed * t)
+        margin = 0.5 * _as_float(lim.acceleration_max_m_s2) * t * t + tol
+        return min(ends) - margin <= x <= max(ends) + margin
 
     def _pressure(self, s: int | None, p: float, high: float, bit: int) -> int:
         flag = self._field(p, 0.0, high, bit)

@@ -654,10 +654,13 @@ class BumplessStart:
     def jump_times(self, t_end: float) -> list[float]:
         return self.trajectory.jump_times(t_end)
 
-    def restart(self) -> None:
-        """Anchored again at the next control step (a controller reset)."""
-        self.anchored = False
-        self.duration_s = 0.0
+    def continue_from(self, previous: BumplessStart) -> None:
+        """Go on with ``previous``'s transition (a controller switched mid-run: the
+        reference is the new trajectory plus the offset still fading, not a new start)."""
+        self.t0 = previous.t0
+        self.offset_m = previous.offset_m
+        self.duration_s = previous.duration_s
+        self.anchored = previous.anchored
 
 
 def make_trajectory(params: TrajectoryParams) -> Trajectory:

@@ -143,6 +143,8 @@ class BridgeCore:
         timeout = self.params.lockstep_timeout_s if self.lockstep else self.params.command_timeout_s
         self.valve = self._valve_side(timeout)
         self.stop = StopCategory.OFF  # how the current stop (disarmed or fault) stops
+        # the DBC's hydraulic-enable output (pump or blocking valve); an older DBC has none
+        self._hydraulic_output = self.codec.has_signal(SETPOINT, "HydraulicEnable")
         self.counters.update(
             {
                 "samples": 0,
@@ -646,16 +648,10 @@ class BridgeCore:
         daq_seq = s.daq_seq if s is not None else 0
         if self.lockstep and self._answered_daq == daq_seq:
             return []  # each sample is answered once: the emulator steps on it
-        # the hydraulics stay on while the valve is driven (armed, or a category 2 hold)
-        data = self.codec.encode(
-            SETPOINT,
-            {
-                "SetpointVoltage": v,
-                "Enable": int(enable),
-                "HydraulicEnable": int(enable),
-                "SampleSeq": daq_seq,
-            },
-        )
+        signals = {"SetpointVoltage": v, "Enable": int(enable), "SampleSeq": daq_seq}
+        if self._hydraulic_output:  # on while the valve is driven (armed, or a hold)
+            signals["HydraulicEnable"] = int(enable)
+        data = self.codec.encode(SETPOINT, signals)
         self._sent_v = v
         if math.isfinite(now):
             self._sent_t = now

@@ -264,9 +264,10 @@ class Emulator:
                 "WatchdogTripped": int(self.tripped),
                 "OutputEnabled": int(self.enabled),
                 "Configured": int(self.configured),
-                "HydraulicEnabled": int(self.hydraulics),
                 "AppliedVoltage": self.output_v,
             }
+        if self.codec.has_signal(STATUS, "HydraulicEnabled"):
+            sig["HydraulicEnabled"] = int(self.hydraulics)
         self._send(STATUS, sig)
 
     # -- stepping ---------------------------------------------------------------------

@@ -87,6 +87,11 @@ class Codec:
     def frame_id(self, name: str) -> int:
         return int(self.messages[name].frame_id)
 
+    def has_signal(self, name: str, signal: str) -> bool:
+        """Whether frame ``name`` of this DBC has ``signal`` (an optional output such as
+        ``HydraulicEnable``, which an older DBC may not have)."""
+        return any(s.name == signal for s in self.messages[name].signals)
+
     def encode(self, name: str, signals: Mapping[str, float]) -> bytes:
         """The frame's bytes with the next alive counter and the CRC (cantools, strict:
         a value outside a signal's range raises ``cantools.database.EncodeError``)."""

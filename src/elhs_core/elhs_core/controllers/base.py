@@ -129,8 +129,14 @@ class Controller:
         self.law.reset()
         self.ppf.restart(0.0)
         self.last_command_v = SAFE_COMMAND_V
-        if isinstance(self.reference, BumplessStart):
-            self.reference.restart()
+
+    def continue_reference(self, previous: Controller) -> None:
+        """A controller that takes over from ``previous`` mid-run: its reference goes on
+        from ``previous``'s start (the bumpless start belongs to the run's start)."""
+        if isinstance(self.reference, BumplessStart) and isinstance(
+            previous.reference, BumplessStart
+        ):
+            self.reference.continue_from(previous.reference)
 
     def compute(
         self,
