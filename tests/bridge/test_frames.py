@@ -75,14 +75,18 @@ def test_a_voltage_outside_the_channel_range_is_not_a_value() -> None:
 
 def test_strict_encoding_refuses_an_out_of_range_setpoint(codec: Codec) -> None:
     with pytest.raises(cantools.database.EncodeError):
-        codec.encode(SETPOINT, {"SetpointVoltage": 12.0, "Enable": 1, "HydraulicEnable": 1, "SampleSeq": 0})
+        codec.encode(
+            SETPOINT, {"SetpointVoltage": 12.0, "Enable": 1, "HydraulicEnable": 1, "SampleSeq": 0}
+        )
 
 
 def test_every_bad_frame_is_refused_by_reason(codec: Codec) -> None:
     checker = FrameChecker(codec)
     fid = codec.frame_id(SETPOINT)
     good = [
-        codec.encode(SETPOINT, {"SetpointVoltage": 1.0, "Enable": 1, "HydraulicEnable": 1, "SampleSeq": k})
+        codec.encode(
+            SETPOINT, {"SetpointVoltage": 1.0, "Enable": 1, "HydraulicEnable": 1, "SampleSeq": k}
+        )
         for k in range(4)
     ]
     assert checker.check(fid, good[0]) is not None

@@ -10,6 +10,7 @@ have their own tests (tests/bridge/test_bridge_inputs.py, test_bridge_core.py).
 
 from __future__ import annotations
 
+import itertools
 import json
 from pathlib import Path
 
@@ -54,7 +55,7 @@ def test_a_node_on_the_bus_gets_nothing_used_and_the_safe_stop_holds(
     assert bridge["implausible_rate"] >= 1 and bridge["implausible_range"] >= 1, bridge
     # no unflagged sample jumps from the last unflagged one (the run stays below 0.2 m/s)
     good = [m for m in states.values() if not m.flags & POSITION_INVALID]
-    steps = [abs(b.position_m - a.position_m) for a, b in zip(good, good[1:], strict=False)]
+    steps = [abs(b.position_m - a.position_m) for a, b in itertools.pairwise(good)]
     assert max(steps) < 1e-3, max(steps)
     # the intruder on command: the bridge stops, category 2, and holds the rod where it
     # was (measured position) until the end of the run, without the controller
