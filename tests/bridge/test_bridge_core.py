@@ -68,9 +68,11 @@ def test_arm_needs_fresh_valid_sensors_and_no_estop() -> None:
     assert ok and core.state == ARMED and core.faults == []
     # over-pressure in the last sample: refused
     core.disarm()
+    # (22 MPa is also above the 16 MPa supply + 1.5 MPa: the sample is refused as
+    # implausible first; tests/bridge/test_arming.py has the trip itself)
     feed(core, sensor_frames(core, 2, p=22e6), 3.0)
     ok, why, _ = core.arm(3.0)
-    assert not ok and "MPa outside" in why
+    assert not ok and "sample_invalid" in why and "flags 0x6" in why
 
 
 def test_command_watchdog_trips_within_its_timeout_plus_one_period() -> None:

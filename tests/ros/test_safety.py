@@ -153,8 +153,10 @@ def test_killed_controller_drives_the_valve_safe_and_the_bag_stays_readable(
     assert (run_dir / "metadata.yaml").exists()
     msgs = decode_bag(run_dir)
     states = msgs["/elhs/state"]
+    # the last command the plant got may be one the recorder did not (the kill came
+    # between its two deliveries): the safe stop starts at most a sample later
     last_cmd = max(m.state_seq for m in msgs["/elhs/command"])
-    after = [m for m in states if m.seq > last_cmd + 1]
+    after = [m for m in states if m.seq > last_cmd + 2]
     assert len(after) >= 5, "the plant did not keep stepping on the safe command"
     # the plant's own safe stop, without the controller: category 2 (the simulated
     # sensor is trusted), the rod held where it was, the hold within its clamp

@@ -181,6 +181,7 @@ class BridgeCore:
             }
         )
         self._invalid_run = 0  # published samples in a row with an invalid channel
+        self._rule_bits = 0  # of the last sample: what the plausibility rules refused
         self._last_sensor_t = {SENSORS_A: -math.inf, SENSORS_B: -math.inf}
         self._last_sample: Sample | None = None
         self._sent_v = SAFE_COMMAND_V  # setpoint of the last valve frame
@@ -536,7 +537,9 @@ class BridgeCore:
                 self.fault(f"over-pressure: {v / 1e6:.2f} MPa > {limit:g} MPa")
         if self.state == ARMED and p.a is not None and not math.isfinite(sample.position_m):
             self.fault("position not measured (the DAQ's value outside its calibrated range)")
-        invalid = sample.flags & _INVALID
+        # the rules' verdicts and the DAQ's fault bit; a channel missing (its frame lost)
+        # is the sensor watchdog's to judge, with its own timeout
+        invalid = self._rule_bits & _INVALID
         self._invalid_run = self._invalid_run + 1 if invalid else 0
         n = int(self.params.implausible_samples_max)
         if self._invalid_run >= n and self.state == ARMED:
@@ -567,6 +570,10 @@ class BridgeCore:
             c["implausible_range"] = k["range"]
             c["implausible_rate"] = k["rate"]
             c["implausible_non_finite"] = k["non_finite"]
+        missing = (0 if p.a is not None else FLAG_POSITION_INVALID | FLAG_P1_INVALID) | (
+            0 if p.b is not None else FLAG_P2_INVALID | FLAG_SUPPLY_INVALID
+        )
+        self._rule_bits = (implausible & ~missing) | (flags & FLAG_SENSOR_FAULT)
         flags |= implausible
         return Sample(seq, p.daq_seq, x, p1, p2, ps, flags | self._applied_flags, self._applied_v)
 
