@@ -94,8 +94,10 @@ lint: $(VENV_STAMP)
 # Two passes: the tests whose subject is not timing on both cores (xdist, a ROS domain
 # per worker; a file's tests on one worker, so its module and session fixtures, a
 # fresh colcon build or the recorded bags, are made once), then the real-time ones
-# alone, one at a time, on a machine left to them.
-TEST_WORKERS ?= 2
+# alone, one at a time, on a machine left to them. Three workers on two cores: much of
+# that pass waits (discovery, processes starting and stopping), and a third worker
+# fills it (measured here: 222 s against 263 s with two).
+TEST_WORKERS ?= 3
 test: $(SETUP_STAMP)
 	@$(MAKE) --no-print-directory lint
 	@echo "==> test: pytest tests, all but the real-time tests, $(TEST_WORKERS) workers"
