@@ -592,17 +592,11 @@ _CLASSES: dict[str, type[Trajectory]] = {
 }
 
 
-def _smooth_maxima() -> tuple[float, float, float]:
-    """The largest magnitudes of the first three derivatives of :func:`_smooth` on
-    [0, 1] (on a fine grid)."""
-    best = [0.0, 0.0, 0.0]
-    for i in range(20001):
-        _, *d = _smooth(i / 20000)
-        best = [max(b, abs(v)) for b, v in zip(best, d, strict=True)]
-    return best[0], best[1], best[2]
-
-
-_S1_MAX, _S2_MAX, _S3_MAX = _smooth_maxima()
+# The largest |s'| and |s''| of :func:`_smooth` on [0, 1]: with t = 1 - 2x,
+# s' = 140 (x (1 - x))^3 peaks at x = 1/2 (35/16), s'' = 26.25 t (1 - t^2)^2 at
+# t = 1/sqrt(5) (26.25 x 0.64 / sqrt(5) = 7.513).
+_S1_MAX = 35.0 / 16.0
+_S2_MAX = 26.25 * 0.64 / math.sqrt(5.0)
 
 
 class BumplessStart:

@@ -221,7 +221,7 @@ class BridgeCore:
         hold = (
             category is StopCategory.HOLD
             and (self.state == ARMED or self.stop is StopCategory.HOLD)
-            and self._trusted_position() is not None
+            and math.isfinite(self._trusted_position(self._last_sample))
             and self.hold_gain_v_m > 0
         )
         was_holding = self.state == FAULT and self.stop is StopCategory.HOLD
@@ -241,25 +241,22 @@ class BridgeCore:
         self.valve.end_stop()
         return self._safe_frames(now)
 
-    def _trusted_position(self) -> float | None:
-        """The last sample's position when it may be held on: valid and fresh."""
-        s = self._last_sample
+    @staticmethod
+    def _trusted_position(s: Sample | None) -> float:
+        """The position of sample ``s`` when it may be held on, NaN when not (flagged
+        invalid; a stale one: the sensor watchdog ends the hold at the next tick)."""
         if s is None or s.flags & (FLAG_POSITION_INVALID | FLAG_SENSOR_FAULT):
-            return None
-        # (a stale one: the sensor watchdog ends the hold at the next tick)
-        return s.position_m if math.isfinite(s.position_m) else None
+            return math.nan
+        return s.position_m
 
     def _hold_frames(self, now: float) -> list[Frame]:
         """Category 2: the valve side's position hold on the last (trusted) sample."""
-        x = self._trusted_position()
-        v = self.valve.hold_command(x if x is not None else math.nan)
+        v = self.valve.hold_command(self._trusted_position(self._last_sample))
         if v is None:
             return self._stop_off(now)
         self.counters["hold_frames"] += 1
-        b = self.params
-        v = max(-b.max_command_v, min(b.max_command_v, v))
         return self._valve_frame(
-            v, enable=True, flags=FLAG_SAFE_COMMAND_ACTIVE | FLAG_SAFE_HOLD, now=now
+            self._clamp(v), enable=True, flags=FLAG_SAFE_COMMAND_ACTIVE | FLAG_SAFE_HOLD, now=now
         )
 
     def arm(self, now: float) -> tuple[bool, str, list[Frame]]:
@@ -525,8 +522,7 @@ class BridgeCore:
             self.counters["incomplete_samples"] += 1
         sample = self._sample(seq, p)
         self._last_sample = sample
-        trusted = not sample.flags & (FLAG_POSITION_INVALID | FLAG_SENSOR_FAULT)
-        self.valve.published(seq, sample.position_m if trusted else math.nan)
+        self.valve.published(seq, self._trusted_position(sample))
         n = int(self.params.stop_after_samples)
         if n and seq >= n - 1:  # the run's last sample: nothing after it is published
             self.done = True
@@ -616,8 +612,7 @@ class BridgeCore:
         hold = bool(flags & FLAG_SAFE_HOLD)
         safe = bool(flags & FLAG_SAFE_COMMAND_ACTIVE) and not hold
         if hold:
-            b = self.params
-            v = max(-b.max_command_v, min(b.max_command_v, v))
+            v = self._clamp(v)
         elif not safe:
             v = self._limit(v, now)
         frames = self._valve_frame(v, enable=not safe, flags=flags, now=now)
@@ -629,9 +624,13 @@ class BridgeCore:
         self.state = DISARMED
         self._event(f"disarmed: run complete ({self.params.stop_after_samples} samples)")
 
+    def _clamp(self, v: float) -> float:
+        b = self.params
+        return float(max(-b.max_command_v, min(b.max_command_v, v)))
+
     def _limit(self, v: float, now: float) -> float:
         b = self.params
-        v = max(-b.max_command_v, min(b.max_command_v, v))
+        v = self._clamp(v)
         # lockstep: one sample period per frame; real time: the wall time since the last
         dt = self.period_s if self.lockstep else now - self._sent_t
         if math.isfinite(dt):
