@@ -52,6 +52,7 @@
       output_watchdog_ms: 20
       reconnect_period_s: 0.5
       status_rate_hz: 20.0
+      configure_at_start: true
       autostart: true
       stop_after_samples: 0
       position_gain: 0.05

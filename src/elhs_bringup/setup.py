@@ -29,6 +29,7 @@ setup(
             "analyze = elhs_lab.analyze_cli:main",
             "critical_path_sim = elhs_bringup.critical_path:main_sim",
             "critical_path_can = elhs_bringup.critical_path:main_can",
+            "lifecycle = elhs_bringup.lifecycle:main",
         ],
     },
 )

@@ -7,11 +7,13 @@
   <maintainer email="maintainers@elhs-bench.org">elhs bench maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>rclpy</exec_depend>
   <exec_depend>elhs_msgs</exec_depend>
   <exec_depend>elhs_core</exec_depend>
   <exec_depend>elhs_ros</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-can</exec_depend>
   <exec_depend>python3-cantools</exec_depend>

@@ -104,7 +104,9 @@ def test_a_small_gap_is_in_the_window_and_a_repeat_is_not_a_refusal() -> None:
     assert feed(core, sensor_frames(core, 12), 11 * DT) == []  # the DAQ sends it again
     assert core.counters["repeated_sample_frames"] == 2
     assert core.counters["old_sample_frames"] == core.counters["seq_jump_frames"] == 0
-    assert feed(core, sensor_frames(core, 16), 12 * DT) == []  # +4: beyond the window
+    # +4 right after: beyond the window (what more time would explain is lost samples,
+    # test_samples_lost_in_a_queue_are_skipped_not_a_blackout)
+    assert feed(core, sensor_frames(core, 16), 11 * DT) == []
     assert core.counters["seq_jump_frames"] == 2
 
 
@@ -179,6 +181,25 @@ def test_after_a_silence_the_next_sample_ahead_is_taken_at_once() -> None:
     assert [s.daq_seq for s in out] == [34, 35] and out[0].flags == 0
     assert core.counters["seq_resyncs"] == 1 and core.counters["seq_jump_frames"] == 0
     assert any("resumed at SampleSeq 34" in e for e in core.events), core.events
+
+
+def test_samples_lost_in_a_queue_are_skipped_not_a_blackout() -> None:
+    """The receive queue overflowed while the bridge's process stalled: 150 samples
+    never came, then the DAQ's frames go on. The jump is what their arrival time
+    explains (150 ms after the last frame): taken at once, counted and logged. (Refused,
+    it refused every frame after it too, until the sensor watchdog's silence let the
+    stream resume: a whole sensor timeout of samples lost to one stall.) The same jump
+    1 ms after a frame, a forged future SampleSeq, is still refused
+    (test_one_frame_far_ahead_is_refused_and_stalls_nothing)."""
+    core, k = armed_core(sensor_timeout_s=1.0)
+    run_samples(core, k, lambda seq: sensor_frames(core, seq), 5)
+    k += 5 + 150
+    out = []
+    for i in range(10):
+        out += feed(core, sensor_frames(core, k + i), (k + i) * DT)
+    assert [s.daq_seq for s in out] == list(range(k, k + 10))
+    assert core.counters["lost_samples"] == 150 and core.counters["seq_jump_frames"] == 0
+    assert any("sensor samples lost: 150" in e for e in core.events), core.events
 
 
 def run_samples(core: BridgeCore, k: int, frames_of: Any, n: int) -> list[Any]:

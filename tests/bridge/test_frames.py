@@ -32,6 +32,45 @@ def test_crc8_j1850_check_value() -> None:
     assert crc8_j1850(b"123456789") == 0x4B
 
 
+def test_crc8_table_matches_the_bitwise_definition() -> None:
+    def bitwise(data: bytes) -> int:
+        crc = 0xFF
+        for byte in data:
+            crc ^= byte
+            for _ in range(8):
+                crc = ((crc << 1) ^ 0x1D) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
+        return crc ^ 0xFF
+
+    rng = random.Random(5)
+    for n in range(1, 12):
+        for _ in range(200):
+            data = bytes(rng.randrange(256) for _ in range(n))
+            assert crc8_j1850(data) == bitwise(data)
+
+
+def test_one_encode_gives_the_bytes_cantools_packs_with_the_crc(codec: Codec) -> None:
+    """Encoding packs once and puts the CRC into its byte: the same bytes as cantools
+    packing every signal, the CRC included (each frame of the DBC, random values)."""
+    rng = random.Random(11)
+    for msg in codec.db.messages:
+        for _ in range(100):
+            values = {
+                s.name: (
+                    rng.randint(int(s.minimum), int(s.maximum))
+                    if s.is_float is False and s.scale == 1
+                    else rng.uniform(s.minimum, s.maximum)
+                )
+                for s in msg.signals
+                if s.name not in ("CRC", "AliveCounter")
+            }
+            counter = rng.randrange(16)
+            fast = codec.encode_with_counter(msg.name, values, counter)
+            both = {**values, "AliveCounter": counter, "CRC": 0}
+            raw = bytes(msg.encode(both, strict=True))
+            both["CRC"] = crc8_j1850(bytes((msg.frame_id & 0xFF, msg.frame_id >> 8)) + raw[:7])
+            assert fast == bytes(msg.encode(both, strict=True)), msg.name
+
+
 def test_sensor_round_trip_through_the_calibration(codec: Codec) -> None:
     cal = Calibration.from_params(BridgeParams())
     checker = FrameChecker(codec)

@@ -49,6 +49,7 @@ ROS_PACKAGES = {
     "rosgraph_msgs",
     "rcl_interfaces",
     "builtin_interfaces",
+    "lifecycle_msgs",
     "ament_index_python",
     "launch",
     "launch_ros",

@@ -155,6 +155,46 @@ def decode_bag(run_dir: Path) -> dict[str, list[Any]]:
     return out
 
 
+def start_emulator(
+    env: dict[str, str], ready: Path, daq_port: int, bridge_port: int
+) -> subprocess.Popen[str]:
+    """The bench emulator in real time on the loopback UDP bus (``daq_port`` its own,
+    ``bridge_port`` the bridge's), as the real DAQ already runs on its bus; returns once
+    it has opened the bus (``ready``, its ready file, exists)."""
+    emulator = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "elhs_daq_bridge.emulator",
+            "--interface",
+            "udp",
+            "--channel",
+            f"{daq_port}>{bridge_port}",
+            "--mode",
+            "realtime",
+            "--params",
+            str(CONFIG / "bench.yaml"),
+            "--ready-file",
+            str(ready),
+        ],
+        # a DAQ is real-time hardware: its stand-in at the critical path's SCHED_FIFO
+        # priority (at normal priority, beside the bridge's process at FIFO, it once
+        # went 5.4 ms without a sample right after the arm: a sensor watchdog fault)
+        env={**env, "ELHS_RT_PRIORITY": "20"},
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
+    end = time.monotonic() + 30
+    while not ready.exists():
+        if emulator.poll() is not None or time.monotonic() > end:
+            kill_group(emulator)
+            raise AssertionError(f"the emulator did not open its bus: {emulator.communicate()[0]}")
+        time.sleep(0.05)
+    return emulator
+
+
 def wait_for(predicate: Any, timeout_s: float, what: str) -> None:
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:

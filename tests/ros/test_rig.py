@@ -10,13 +10,12 @@ from __future__ import annotations
 
 import subprocess
 import sys
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 import yaml
-from suite_util import decode_bag, kill_group, one_line_error, run_suite
+from suite_util import decode_bag, kill_group, one_line_error, run_suite, start_emulator
 
 from elhs_bringup.run import free_port
 from elhs_lab.bag import read_metadata_records
@@ -39,38 +38,8 @@ def _rig_file(tmp_path: Path, bridge_port: int, daq_port: int) -> Path:
 def rig(ros_child_env: dict[str, str], tmp_path: Path) -> Iterator[Path]:
     """The emulator on its bus, then the rig file that names that bus."""
     bridge_port, daq_port = free_port(), free_port()
-    ready = tmp_path / "emulator.ready"
-    emulator = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "elhs_daq_bridge.emulator",
-            "--interface",
-            "udp",
-            "--channel",
-            f"{daq_port}>{bridge_port}",
-            "--mode",
-            "realtime",
-            "--params",
-            str(ROOT / "config" / "bench.yaml"),
-            "--ready-file",
-            str(ready),
-        ],
-        # a DAQ is real-time hardware: its stand-in at the critical path's SCHED_FIFO
-        # priority (at normal priority, beside the bridge's process at FIFO, it once
-        # went 5.4 ms without a sample right after the arm: a sensor watchdog fault)
-        env={**ros_child_env, "ELHS_RT_PRIORITY": "20"},
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-        start_new_session=True,
-    )
+    emulator = start_emulator(ros_child_env, tmp_path / "emulator.ready", daq_port, bridge_port)
     try:
-        end = time.monotonic() + 30
-        while not ready.exists():
-            assert emulator.poll() is None, emulator.communicate()[0]
-            assert time.monotonic() < end, "the emulator did not open its bus"
-            time.sleep(0.05)
         yield _rig_file(tmp_path, bridge_port, daq_port)
     finally:
         kill_group(emulator)

@@ -61,6 +61,7 @@ from elhs_bringup.bench_analysis import bench_analysis
 from elhs_bringup.layout import COMPOSE
 from elhs_bringup.run import make_parser, run, workspace_root
 from elhs_core.metrics import percentile
+from elhs_core.node_params import BridgeParams
 from elhs_lab import benchreport
 from elhs_lab.revision import git_revision
 from elhs_lab.runstats import node_stats, read_stats
@@ -188,27 +189,50 @@ def bench_suite(
 
 
 def bench_can(
-    out: Path, duration: float, rt: int, controller: str, compose: str | None = None
+    out: Path,
+    duration: float,
+    rt: int,
+    controller: str,
+    compose: str | None = None,
+    sim: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The real-time loop closed over CAN (bridge + emulator on UDP over 127.0.0.1, the
-    layout ``compose``, default ``all``): the ``can_*`` and ``bridge_*`` keys."""
-    # the bridge's watchdogs at plant_sim's 50 ms (not the bench default of 5 ms): this
-    # shared 2-core machine stalls for milliseconds, which would latch a fault at once
-    timeouts = ("bridge.command_timeout_s=0.05", "bridge.sensor_timeout_s=0.05")
-    s = _run(out, "realtime", duration, compose, rt, controller, plant="can", node_set=timeouts)
+    layout ``compose``, default ``all``) with the bridge's default watchdogs (a rig's):
+    the ``can_*`` and ``bridge_*`` keys; with ``sim`` (the summary of the same run on
+    the simulated plant) the tracking against it."""
+    b = BridgeParams()
+    timeouts = (
+        f"bridge.command_timeout_s={b.command_timeout_s:g}",
+        f"bridge.sensor_timeout_s={b.sensor_timeout_s:g}",
+    )
+    s = _run(out, "realtime", duration, compose, rt, controller, plant="emulator")
+    metrics = s.get("metrics") or {}
+    cpu = s.get("cpu_percent") or {}
     result: dict[str, Any] = {
         "can_layout": s.get("composed"),
         "can_exit_status": s.get("exit_status"),
         "can_exit_reasons": s.get("exit_reasons"),
-        "can_cpu_percent_per_process": s.get("cpu_percent"),
-        "can_rmse_mm": (s.get("metrics") or {}).get("rmse_mm"),
+        "can_cpu_percent_per_process": cpu,
+        # the process of the bridge: the critical path composed, or the bridge alone
+        "can_cpu_percent_critical": cpu.get("critical_path_can", cpu.get("daq_bridge")),
+        "can_rmse_mm": metrics.get("rmse_mm"),
+        "can_max_error_mm": metrics.get("max_abs_error_mm"),
         "can_bridge_timeouts": list(timeouts),
     }
-    st = node_stats(read_stats(Path(str(s.get("bag", "")))), "/daq_bridge")
+    ref = (sim or {}).get("metrics") or {}
+    for key, metric in (("rmse", "rmse_mm"), ("max_error", "max_abs_error_mm")):
+        if ref.get(metric) and metrics.get(metric) is not None:
+            result[f"can_{key}_ratio_to_sim"] = metrics[metric] / ref[metric]
+    stats = read_stats(Path(str(s.get("bag", ""))))
+    ctl = node_stats(stats, "/controller")
+    if ctl:
+        result["can_stale_safe_commands"] = int(ctl.get("counters", {}).get("stale_commands", 0))
+    st = node_stats(stats, "/daq_bridge")
     if not st:
         return result
     result["can_trace"] = s.get("trace")
     c = st.get("counters", {})
+    result["can_bridge_faults"] = int(c.get("faults_latched", 0))
     wall = float(st.get("wall_time_s") or 0.0)
     if wall > 0:
         result["can_loop_rate_hz"] = (int(st.get("samples", 0)) - 1) / wall
@@ -376,10 +400,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     }
     result["layouts"][str(rt10.get("composed"))] = suite_keys(rt10)  # the default's 10 s run
     print("bench: the real-time loop over CAN (bridge + emulator), 10 s", flush=True)
-    result.update(bench_can(runs, 10.0, args.rt_priority, controller))
+    result.update(bench_can(runs, 10.0, args.rt_priority, controller, sim=rt10))
     print("bench: the loop over CAN, layout control, 10 s", flush=True)
     result["can_layouts"] = {
-        "control": bench_can(runs, 10.0, args.rt_priority, controller, compose="control")
+        "control": bench_can(runs, 10.0, args.rt_priority, controller, compose="control", sim=rt10)
     }
     print("bench: rclpy ping-pong floor (four transports, 10 s each)", flush=True)
     result.update(bench_pingpong(10.0, args.rt_priority))

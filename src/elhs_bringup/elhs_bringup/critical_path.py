@@ -55,8 +55,8 @@ def bridge_nodes() -> list[ElhsNode]:
 
 
 def main_sim(args: list[str] | None = None) -> int:
-    return spin_nodes(sim_nodes, args)
+    return spin_nodes(sim_nodes, args, composed=True)
 
 
 def main_can(args: list[str] | None = None) -> int:
-    return spin_nodes(bridge_nodes, args)
+    return spin_nodes(bridge_nodes, args, composed=True)

@@ -28,6 +28,7 @@ from elhs_core.errors import ParameterError
 __all__ = [
     "COMPOSE",
     "EMULATOR",
+    "LIFECYCLE_NODES",
     "PLANT_NAMES",
     "PROGRAMS",
     "Layout",
@@ -52,6 +53,9 @@ the CiA 408 valve."""
 
 COMPOSE = ("none", "control", "all")
 
+LIFECYCLE_NODES = ("daq_bridge",)
+"""The managed (lifecycle) nodes: launched with launch_ros' ``LifecycleNode``."""
+
 
 @dataclass(frozen=True)
 class Program:
@@ -63,6 +67,11 @@ class Program:
     executable: str
     module: str
     nodes: tuple[str, ...]
+
+    @property
+    def lifecycle_node(self) -> str | None:
+        """The managed node this program holds (the launch file names it), if any."""
+        return next((n for n in self.nodes if n in LIFECYCLE_NODES), None)
 
 
 PROGRAMS: dict[str, Program] = {

@@ -33,7 +33,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from elhs_bringup.layout import COMPOSE
+from elhs_bringup.layout import COMPOSE, layout_for
 from elhs_bringup.run import workspace_root
 from elhs_lab.revision import git_revision
 
@@ -137,8 +137,11 @@ def _aggregate(raw: Path) -> dict[str, Any]:
     }
 
 
-def profile(duration_s: float, sample_s: float, compose: str, rate_hz: int) -> dict[str, Any]:
+def profile(
+    duration_s: float, sample_s: float, compose: str, rate_hz: int, plant: str = "sim"
+) -> dict[str, Any]:
     py_spy = shutil.which("py-spy")
+    expected = len(layout_for(plant, compose, "realtime").programs())  # every process
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     with tempfile.TemporaryDirectory() as tmp:
@@ -146,6 +149,7 @@ def profile(duration_s: float, sample_s: float, compose: str, rate_hz: int) -> d
             [
                 sys.executable, "-m", "elhs_bringup.run", "--mode", "realtime",
                 "--compose", compose, "--duration", str(duration_s), "--quiet",
+                "--plant", plant,
                 "--out", str(Path(tmp) / "runs"),
             ],
             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
@@ -160,7 +164,7 @@ def profile(duration_s: float, sample_s: float, compose: str, rate_hz: int) -> d
                 # the plant is stepping once the bag has its first chunk of states
                 if run_dir and any(run_dir[0].parent.glob("*.mcap")):
                     procs = {p: n for p, n in _children(run.pid).items() if n != "py-spy"}
-                    if len(procs) >= 2:
+                    if len(procs) >= expected:
                         break
                 time.sleep(0.2)
             time.sleep(min(3.0, duration_s / 4))  # past the start-up
@@ -175,6 +179,7 @@ def profile(duration_s: float, sample_s: float, compose: str, rate_hz: int) -> d
                             [
                                 py_spy, "record", "--pid", str(p), "-d", str(int(sample_s)),
                                 "-r", str(rate_hz), "-f", "raw", "-o", str(out), "--nonblocking",
+                                "--threads",
                             ],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                         ),
@@ -212,6 +217,13 @@ def profile(duration_s: float, sample_s: float, compose: str, rate_hz: int) -> d
                 run.wait(timeout=60)
 
 
+def _title(key: str) -> str:
+    plant, _, layout = key.rpartition(":")
+    if plant:
+        return f"Over CAN (plant `{plant}`), layout `{layout}`"
+    return f"Layout `{layout}`"
+
+
 def render(out: dict[str, Any]) -> str:
     """The page of a profile JSON mapping: per layout, per process, per thread."""
     cfg = out.get("config", {})
@@ -227,7 +239,7 @@ def render(out: dict[str, Any]) -> str:
     for layout in cfg.get("layouts", []):
         r = out[layout]
         lines += [
-            f"## Layout `{layout}`: {r['total_cpu_percent']:g} % of one core in total",
+            f"## {_title(layout)}: {r['total_cpu_percent']:g} % of one core in total",
             "",
         ]
         for name, p in r.get("processes", {}).items():
@@ -259,20 +271,35 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=15.0, help="the run (s of samples)")
     parser.add_argument("--sample-s", type=float, default=6.0, help="the measuring window (s)")
     parser.add_argument("--rate", type=int, default=250, help="py-spy samples per second")
+    parser.add_argument(
+        "--plants",
+        default="sim,emulator",
+        help="comma-separated: sim (both layouts, --compose and none), emulator (the loop "
+        "over CAN against the bench emulator, --compose only; its result key emulator:<layout>)",
+    )
     parser.add_argument("--out", type=Path, default=Path("results/cpu_profile.json"))
     parser.add_argument("--markdown", type=Path)
     args = parser.parse_args(argv)
     if args.sample_s > args.duration - 6.0:
         parser.error("--sample-s must leave 6 s of the run for start-up and the end")
+    plants = [x for x in args.plants.split(",") if x]
+    if not plants or set(plants) - {"sim", "emulator"}:
+        parser.error(f"--plants = {args.plants!r}: sim and/or emulator, comma-separated")
+    runs: list[tuple[str, str, str]] = []  # (key, plant, layout)
+    if "sim" in plants:
+        runs += [(x, "sim", x) for x in dict.fromkeys((args.compose, "none"))]
+    if "emulator" in plants:
+        runs.append((f"emulator:{args.compose}", "emulator", args.compose))
     result: dict[str, Any] = {}
-    for layout in dict.fromkeys((args.compose, "none")):
-        print(f"profile: layout {layout}, {args.duration:g} s real time", flush=True)
-        r = profile(args.duration, args.sample_s, layout, args.rate)
+    for key, plant, layout in runs:
+        print(f"profile: plant {plant}, layout {layout}, {args.duration:g} s real time", flush=True)
+        r = profile(args.duration, args.sample_s, layout, args.rate, plant)
         r["total_cpu_percent"] = round(sum(p["cpu_percent"] for p in r["processes"].values()), 1)
-        result[layout] = r
+        result[key] = r
     out = {
         "config": {
             "layouts": list(result),
+            "plants": plants,
             "duration_s": args.duration,
             "sample_s": args.sample_s,
             "py_spy_rate_hz": args.rate,

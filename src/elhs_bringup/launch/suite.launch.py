@@ -10,9 +10,11 @@ The processes come from :mod:`elhs_bringup.layout`, as ``make run``'s: ``plant:=
 (default), ``emulator`` (the bench emulator on the loopback UDP bus; ``can`` too,
 ``canopen`` with the CiA 408 valve) or ``rig`` (the bridge on the bus the rig file
 names, the recorder, nothing else; real time only; the rig file's model, limits and
-gains). The bridge publishes the sensors once matched and never arms by itself: the
-operator arms it (``ros2 service call /elhs/daq_bridge/arm std_srvs/srv/Trigger``,
-docs/bridge.md).
+gains). The bridge is a lifecycle node (``LifecycleNode``): it configures itself at
+start (the bus open, disarmed, the sensors published once matched) and never arms by
+itself: the operator arms it (``ros2 lifecycle set /elhs/daq_bridge activate``, or
+``ros2 service call /elhs/daq_bridge/arm std_srvs/srv/Trigger``, the same
+transition; docs/bridge.md).
 
 The same executables and parameter files as ``make run`` (``python -m
 elhs_bringup.run``): ``config/<preset>.yaml`` (core sections) and ``config/nodes.yaml``
@@ -39,7 +41,7 @@ from pathlib import Path
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, ExecuteProcess, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
-from launch_ros.actions import Node
+from launch_ros.actions import LifecycleNode, Node
 
 from elhs_bringup.layout import PlantKind, layout_for
 from elhs_bringup.run import free_port
@@ -126,16 +128,20 @@ def _nodes(context, *args, **kwargs):
     for program in layout.ros_programs():
         if not wanted & set(program.nodes):
             continue
-        actions.append(
-            Node(
-                package=program.package,
-                executable=program.executable,
-                namespace=namespace,
-                parameters=params,
-                output="screen",
-                emulate_tty=True,
-            )
-        )
+        common = {
+            "package": program.package,
+            "executable": program.executable,
+            "namespace": namespace,
+            "parameters": params,
+            "output": "screen",
+            "emulate_tty": True,
+        }
+        managed = program.lifecycle_node
+        # the bridge is a lifecycle node (configured at start: inactive, disarmed;
+        # `ros2 lifecycle set <namespace>/daq_bridge activate` arms it); in the
+        # composed critical path the process drops the action's name remap, so the
+        # EDO and the controller keep theirs
+        actions.append(LifecycleNode(name=managed, **common) if managed else Node(**common))
     return actions
 
 

@@ -264,6 +264,11 @@ class BridgeParams:
         0.5, "after a bus fault, try to reopen the interface this often", "s", ge=0.01, le=60.0
     )
     status_rate_hz: float = param(20.0, "rate of bridge_status", "Hz", ge=10.0, le=1000.0)
+    configure_at_start: bool = param(
+        True,
+        "take the lifecycle configure transition at start (open the bus; a bus that "
+        "cannot be opened: exit 2); false: unconfigured until `configure`",
+    )
     autostart: bool = param(
         True,
         "publish `state` once every endpoint is matched (false: wait for ~/start, as "

@@ -60,7 +60,12 @@ RIG_SECTIONS = (
 _REQUIRED_SECTIONS = ("rig", "bridge", "model", "limits", "safe_stop", "controller")
 
 # the orchestrator's (one run's length, its start) and lockstep's: never a rig's
-_BRIDGE_NOT_IN_RIG = ("autostart", "stop_after_samples", "lockstep_timeout_s")
+_BRIDGE_NOT_IN_RIG = (
+    "autostart",
+    "configure_at_start",
+    "stop_after_samples",
+    "lockstep_timeout_s",
+)
 # software behaviour with safe defaults, given or not
 _BRIDGE_OPTIONAL = (
     "fd",

@@ -35,6 +35,8 @@ class ArmRefusal(enum.Enum):
     """The rod is outside the soft stroke: arming there could drive it into an end."""
     VALVE = "valve"
     """The CiA 408 valve refused to enter its active state."""
+    NOT_CONFIGURED = "not_configured"
+    """The bridge's lifecycle state has no bus open (unconfigured): configure first."""
 
     @property
     def transient(self) -> bool:

@@ -169,6 +169,7 @@ class BridgeCore:
                 "old_sample_frames": 0,
                 "seq_jump_frames": 0,
                 "seq_resyncs": 0,
+                "lost_samples": 0,
             }
         )
         self.plausibility = StateChecker(self.limits, self.period_s, self.supply_pa)
@@ -307,7 +308,7 @@ class BridgeCore:
             ),
             PreArmCheck(
                 ArmRefusal.BUS,
-                self.bus_state not in ("bus_off", "disconnected"),
+                self.bus_state not in ("bus_off", "disconnected", "closed"),
                 f"CAN bus {self.bus_state}",
             ),
         ]
@@ -482,6 +483,26 @@ class BridgeCore:
             return False
         silent_s = now - max(self._last_sensor_t.values())
         alive = silent_s < self._fresh_limit()
+        if (
+            last is not None
+            and alive
+            and g.window < unwrapped - last <= g.window + int(silent_s / self.period_s)
+        ):
+            # samples lost on the way (a receive queue that overflowed while this
+            # process stalled, frames lost on the bus): the DAQ counted on for as long
+            # as nothing came. A jump that the time since the last used frame explains
+            # is that; one it does not (a forged future SampleSeq) is refused below
+            lost = unwrapped - last - 1
+            g.reset()
+            g.check(unwrapped)
+            self._refused_seq = None
+            self._frames_of_last = {name}
+            c["lost_samples"] += lost
+            self._event(
+                f"sensor samples lost: {lost} (SampleSeq {daq_seq} after "
+                f"{silent_s * 1e3:.1f} ms without a frame)"
+            )
+            return True
         if last is not None and alive and not 0 < unwrapped - last <= g.window:
             self._refused_seq = unwrapped
             c["old_sample_frames" if unwrapped < last else "seq_jump_frames"] += 1
@@ -717,6 +738,13 @@ class BridgeCore:
             self._event(f"bus {kind}")
         self.bus_state = kind
         return self.fault(f"CAN bus {kind}")
+
+    def bus_closed(self) -> None:
+        """The interface closed on purpose (the lifecycle's cleanup): disarmed; the
+        next open starts the frame checks and the sample sequence anew."""
+        if self.state == ARMED:
+            self.disarm("bus closed")
+        self.bus_state = "closed"
 
     def reconnected(self) -> None:
         self.counters["reconnects"] += 1

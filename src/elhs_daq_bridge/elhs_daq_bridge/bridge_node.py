@@ -9,9 +9,21 @@ exactly as ``plant_sim`` does (the valve side's rules of
 output limits, and sends the ``VALVE_SETPOINT`` frame. The controller and the EDO
 cannot tell it from the simulator.
 
+A ROS 2 lifecycle node (rclpy.lifecycle; ``ros2 lifecycle set /elhs/daq_bridge
+<transition>``): *unconfigured* holds no bus; *configure* opens the interface, sends
+the DAQ its configuration and, with the CiA 408 backend, checks the valve (device
+type, state machine); *inactive* is disarmed with the sensors published; *activate*
+arms, and only when every pre-arm check passes (refused: the transition fails, the
+node stays inactive, the reason on ``bridge_status`` and ``/diagnostics``);
+*deactivate* disarms; *cleanup* closes the bus; *shutdown* disarms, closes and ends
+the process. Every fault takes an active bridge back to *inactive* with the safe
+command. ``~/arm`` and ``~/disarm`` (std_srvs/Trigger) are the same transitions as
+activate and deactivate. ``bridge.configure_at_start`` (default true) configures at
+start, so a wrong interface stops the process at once (exit 2).
+
 Safety (:class:`elhs_daq_bridge.bridge_core.BridgeCore`): starts **disarmed** (the
-valve frame carries 0 V with ``Enable`` 0) until ``~/arm`` (std_srvs/Trigger) is
-called and every precondition holds; ``~/disarm`` and a true on ``estop``
+valve frame carries 0 V with ``Enable`` 0) until armed and every pre-arm check
+holds; ``~/disarm`` and a true on ``estop``
 (std_msgs/Bool, latched until a false and a new arm) return to the safe command at
 once; the command and sensor watchdogs, the over-pressure trip and bus faults latch
 a fault until the next arm. At bring-up the DAQ's own output watchdog is set
@@ -35,6 +47,8 @@ from pathlib import Path
 from typing import Any
 
 import can
+from lifecycle_msgs.msg import State as LifecycleStateMsg
+from rclpy.lifecycle import LifecycleNodeMixin, LifecycleState, TransitionCallbackReturn
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
@@ -61,8 +75,17 @@ from elhs_ros.node import ERROR, OK, WARN, ElhsNode, spin_nodes
 
 __all__ = ["BridgeNode", "main"]
 
+SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
+_CONFIGURED = ("inactive", "active")  # the lifecycle states with the bus open
+_LIFECYCLE_IDS = {
+    "unconfigured": LifecycleStateMsg.PRIMARY_STATE_UNCONFIGURED,
+    "inactive": LifecycleStateMsg.PRIMARY_STATE_INACTIVE,
+    "active": LifecycleStateMsg.PRIMARY_STATE_ACTIVE,
+    "finalized": LifecycleStateMsg.PRIMARY_STATE_FINALIZED,
+}
 
-class BridgeNode(ElhsNode):
+
+class BridgeNode(LifecycleNodeMixin, ElhsNode):
     """``local_commands``: composed with the EDO and controller in one process (real
     time only): each sample goes to ``local_state_sink`` on the receive thread, under
     ``self.lock`` (which the composed nodes share), and the controller's command comes
@@ -70,8 +93,12 @@ class BridgeNode(ElhsNode):
     is one thread and no DDS hop."""
 
     def __init__(self, local_commands: bool = False) -> None:
-        super().__init__(
-            "daq_bridge", ("loop", "plant", "model", "limits", "safe_stop"), (), (BridgeParams,)
+        ElhsNode.__init__(
+            self,
+            "daq_bridge",
+            ("loop", "plant", "model", "limits", "safe_stop"),
+            (),
+            (BridgeParams,),
         )
         p = self.cfg.params
         b: BridgeParams = self.cfg.section(BridgeParams)
@@ -132,7 +159,114 @@ class BridgeNode(ElhsNode):
         self._first_sample_t: float | None = None
         self._last_sample_t = 0.0
         self.core.accepting = False  # until every endpoint is matched (no state lost)
-        self._open()
+        self._activation = (False, "")  # the last activate transition: armed?, why
+        self._configure_error: ParameterError | None = None
+        self._device_problem = ""  # the CiA 408 valve's answer at bring-up ("" : fine)
+        LifecycleNodeMixin.__init__(self)
+        self._starting = True  # a failure now is the process's exit line, not a log line
+        if b.configure_at_start:
+            self.trigger_configure()
+            if self.lifecycle_label() != "inactive":  # exit 2: nothing to run on
+                raise self._configure_error or ParameterError(
+                    "bridge.configure_at_start", True, "the configure transition failed (log)"
+                )
+        self._starting = False
+
+    # -- lifecycle -------------------------------------------------------------------------
+    def lifecycle_label(self) -> str:
+        """The lifecycle state: unconfigured, inactive, active, finalized (or a transition)."""
+        return str(self._state_machine.current_state[1])
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Open the interface, configure the DAQ and (CiA 408) check the valve."""
+        self._configure_error = None
+        self._device_problem = ""
+        if not self.link.open():
+            b = self.bp
+            self._configure_error = ParameterError(
+                "bridge.interface",
+                f"{b.interface}:{b.channel}",
+                f"cannot be opened: {self.link.open_error} (check the adapter, "
+                "`ip -details link show <channel>` and bridge.channel)",
+            )
+            return self._transition_failed(f"configure failed: {self._configure_error}")
+        if self._device_problem:
+            self._close()
+            why = f"configure failed: valve: {self._device_problem}"
+            self._configure_error = ParameterError("bridge.backend", self.bp.backend, why)
+            return self._transition_failed(why)
+        self._transition_done("configured: bus open, disarmed, sensors published")
+        return SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Arm, if every pre-arm check passes (a refusal fails the transition)."""
+        with self.lock:
+            ok, why, frames = self.core.arm(time.monotonic())
+        if ok and self.cia is not None:
+            # the valve's state machine over SDO: without the lock, since its answers
+            # come through the notifier thread, which takes the lock for sensor frames
+            refused = self.cia.arm()
+            if refused:
+                ok, why = False, Refusal(ArmRefusal.VALVE, refused).message()
+                with self.lock:
+                    frames = self.core.fault(why)
+        with self.lock:
+            self._send(frames)
+        self._activation = (ok, why)
+        self._log_events()
+        self.publish_status()
+        self.publish_diagnostics()  # the operator's tools read the outcome there
+        return SUCCESS if ok else FAILURE
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Disarm (a fault that took the bridge here stays latched, its stop as it is)."""
+        with self.lock:
+            if self.core.state == ARMED:
+                self._send(self.core.disarm("deactivated"))
+        self._log_events()
+        self.publish_status()
+        return SUCCESS
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Back to unconfigured: the safe command, then the bus closed."""
+        self._stop_and_close("cleanup")
+        self._transition_done("cleaned up: bus closed")
+        return SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Finalized: the safe command, the bus closed, the process ends."""
+        self._stop_and_close("shutdown")
+        self._transition_done("shut down: bus closed, the process ends")
+        self.stop_requested = True
+        return SUCCESS
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """A transition raised: the safe command, the bus closed, unconfigured."""
+        self._stop_and_close("lifecycle error")
+        self._transition_done(f"lifecycle error in {state.label}: valve safe, bus closed")
+        return SUCCESS
+
+    def _stop_and_close(self, cause: str) -> None:
+        with self.lock:
+            self._send(self.core.disarm(cause))
+        self._log_events()
+        self._close()
+        with self.lock:
+            self.core.bus_closed()
+
+    def _transition_done(self, text: str) -> None:
+        self.get_logger().info(text)
+        self._status.last_transition = text
+        self.publish_status()
+        self.publish_diagnostics()
+
+    def _transition_failed(self, text: str) -> TransitionCallbackReturn:
+        if not self._starting:
+            self.get_logger().error(text)
+        self._status.last_transition = text
+        self.publish_status()
+        self.publish_diagnostics()
+        return FAILURE
 
     # -- bus ----------------------------------------------------------------------------
     def _open_bus(self) -> can.BusABC:
@@ -143,18 +277,6 @@ class BridgeNode(ElhsNode):
             if b.fd:
                 kwargs.update(fd=True, data_bitrate=b.data_bitrate)
         return open_bus(b.interface, b.channel, **kwargs)
-
-    def _open(self) -> None:
-        """Open the interface at start; one that cannot be opened stops the node (exit 2:
-        a wrong interface or channel, a missing adapter). A bus lost later is reopened."""
-        if not self.link.open():
-            b = self.bp
-            raise ParameterError(
-                "bridge.interface",
-                f"{b.interface}:{b.channel}",
-                f"cannot be opened: {self.link.open_error} (check the adapter, "
-                "`ip -details link show <channel>` and bridge.channel)",
-            )
 
     def _on_bus_open(self) -> None:
         """The interface is (back) up: the valve's bring-up, the DAQ's configuration."""
@@ -199,6 +321,7 @@ class BridgeNode(ElhsNode):
         self.cia = Cia408Output(master, self.codec)
         why = master.configure()
         if why:
+            self._device_problem = why
             with self.lock:
                 self.core.fault(f"valve: {why}")
 
@@ -300,25 +423,28 @@ class BridgeNode(ElhsNode):
         return response
 
     def _on_arm(self, request: Any, response: Any) -> Any:
-        with self.lock:
-            ok, why, frames = self.core.arm(time.monotonic())
-        if ok and self.cia is not None:
-            # the valve's state machine over SDO: without the lock, since its answers
-            # come through the notifier thread, which takes the lock for sensor frames
-            refused = self.cia.arm()
-            if refused:
-                ok, why = False, Refusal(ArmRefusal.VALVE, refused).message()
-                with self.lock:
-                    frames = self.core.fault(why)
-        with self.lock:
-            self._send(frames)
+        """``~/arm``: the activate transition."""
+        label = self.lifecycle_label()
+        if label == "active":
+            ok, why = True, "armed (already)"
+        elif label != "inactive":
+            why = Refusal(
+                ArmRefusal.NOT_CONFIGURED, f"lifecycle state {label}: configure first"
+            ).message()
+            ok = False
+            self._status.last_transition = f"arm refused: {why}"
+            self.publish_status()
+        else:
+            self.trigger_activate()
+            ok, why = self._activation
         response.success = ok
         response.message = why
-        self._log_events()
-        self.publish_status()
         return response
 
     def _on_disarm(self, request: Any, response: Any) -> Any:
+        """``~/disarm``: the deactivate transition; from a fault, the category 0 stop."""
+        if self.lifecycle_label() == "active":
+            self.trigger_deactivate()
         with self.lock:
             self._send(self.core.disarm("operator (~/disarm)"))
         response.success = True
@@ -347,9 +473,14 @@ class BridgeNode(ElhsNode):
                     StopCategory.HOLD,
                 )
             self._send(frames)
+        label = self.lifecycle_label()
+        if label == "active" and self.core.state != ARMED:
+            self.trigger_deactivate()  # a fault, or the run's end: back to inactive
+        configured = label in _CONFIGURED
         if not self.link.up:
             self._close_canopen()
-        self.link.poll(now)  # a dead receive thread; the reconnection when due
+        if configured:
+            self.link.poll(now)  # a dead receive thread; the reconnection when due
         if now >= self._next_config and self.link.up:
             with self.lock:
                 self._send([self.core.config_frame()])
@@ -375,6 +506,7 @@ class BridgeNode(ElhsNode):
         c = self.core
         st = self._status
         st.header.stamp = self.get_clock().now().to_msg()
+        st.lifecycle_state = _LIFECYCLE_IDS.get(self.lifecycle_label(), 0)
         with self.lock:
             st.state = c.state
             st.estop = c.estopped
@@ -409,8 +541,14 @@ class BridgeNode(ElhsNode):
         self.health = names[c.state] + (": " + "; ".join(c.faults) if c.faults else "")
         if c.done:
             self.health = "done: run complete, disarmed"
+        label = self.lifecycle_label()
+        if label not in _CONFIGURED:
+            why = f" ({self._configure_error.allowed})" if self._configure_error else ""
+            self.health = f"{label}: no bus open{why}; configure to open it"
         self.level = ERROR if c.faults else (OK if c.state == ARMED or c.done else WARN)
         out: dict[str, Any] = {
+            "lifecycle": self.lifecycle_label(),
+            "last transition": self._status.last_transition,
             "bridge state": names[c.state],
             "bus": c.bus_state,
             "done": c.done,
@@ -418,7 +556,7 @@ class BridgeNode(ElhsNode):
         out.update({f"frames {k}": v for k, v in c.checker.counters.items()})
         out.update(c.counters)
         out.update({f"valve {k}": v for k, v in c.valve.counters.items()})
-        if c.state != ARMED:  # what an arm would check now, for the operator
+        if c.state != ARMED and self.link.up:  # what an arm would check now, for the operator
             for check in c.pre_arm_checks(time.monotonic()):
                 out[f"{PRE_ARM_PREFIX}{check.check.value}"] = check.line()
         return out

@@ -47,13 +47,23 @@ _COUNTER_MOD = 16
 _ADC_MAX_V = 10.0 * 65535 / 65536  # the 16-bit ADC's last count
 
 
+def _crc8_step(crc: int) -> int:
+    """Eight shifts of the CRC-8 register (polynomial 0x1D) for one input byte."""
+    for _ in range(8):
+        crc = ((crc << 1) ^ 0x1D) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
+    return crc
+
+
+_CRC8_TABLE = bytes(_crc8_step(i) for i in range(256))
+
+
 def crc8_j1850(data: bytes) -> int:
-    """CRC-8 SAE J1850: polynomial 0x1D, initial value 0xFF, final XOR 0xFF."""
+    """CRC-8 SAE J1850: polynomial 0x1D, initial value 0xFF, final XOR 0xFF (one table
+    look-up per byte: three frames per sample, so the bit loop's 72 steps showed)."""
     crc = 0xFF
+    table = _CRC8_TABLE
     for byte in data:
-        crc ^= byte
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x1D) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
+        crc = table[crc ^ byte]
     return crc ^ 0xFF
 
 
@@ -83,6 +93,7 @@ class Codec:
                 raise ValueError(f"{dbc}: the DBC has no frame {name}")
         self.by_id: dict[int, Any] = {m.frame_id: m for m in db.messages}
         self._counters: dict[str, int] = dict.fromkeys(self.messages, 0)
+        self._crc_in_last_byte = {m.frame_id for m in db.messages if _crc_is_last_byte(m)}
 
     def frame_id(self, name: str) -> int:
         return int(self.messages[name].frame_id)
@@ -106,8 +117,12 @@ class Codec:
 
     def _encode(self, msg: Any, signals: Mapping[str, float]) -> bytes:
         values = {**signals, "CRC": 0}
-        raw = bytes(msg.encode(values, strict=True))
-        values["CRC"] = crc8_j1850(_crc_input(msg.frame_id, raw))
+        raw = bytearray(msg.encode(values, strict=True))
+        crc = crc8_j1850(_crc_input(msg.frame_id, raw))
+        if msg.frame_id in self._crc_in_last_byte:
+            raw[7] = crc  # what cantools packs for CRC = crc there (tests/bridge/test_frames)
+            return bytes(raw)
+        values["CRC"] = crc
         return bytes(msg.encode(values, strict=True))
 
     def decode(self, frame_id: int, data: bytes) -> tuple[str, dict[str, float]] | None:
@@ -118,11 +133,28 @@ class Codec:
         return msg.name, _floats(msg.decode(bytes(data), decode_choices=False))
 
 
+def _crc_is_last_byte(msg: Any) -> bool:
+    """Whether the DBC puts the frame's ``CRC`` in its whole last byte, unsigned and
+    unscaled (``config/elhs_bench.dbc`` does): then the CRC is that byte of the frame
+    cantools packed with ``CRC = 0``, and one encode per frame suffices, not two."""
+    sig = next((s for s in msg.signals if s.name == "CRC"), None)
+    return bool(
+        sig is not None
+        and msg.length == 8
+        and sig.start == 56
+        and sig.length == 8
+        and sig.byte_order == "little_endian"
+        and not sig.is_signed
+        and sig.scale == 1
+        and sig.offset == 0
+    )
+
+
 def _floats(decoded: Any) -> dict[str, float]:
     return {str(k): float(v) for k, v in decoded.items()}
 
 
-def _crc_input(frame_id: int, data: bytes) -> bytes:
+def _crc_input(frame_id: int, data: bytes | bytearray) -> bytes:
     return bytes((frame_id & 0xFF, (frame_id >> 8) & 0xFF)) + bytes(data[:7])
 
 

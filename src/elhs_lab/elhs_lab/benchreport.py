@@ -108,7 +108,17 @@ CAN_ROWS: list[Row] = [
     ("can_exit_status", "exit status of the run", "", str),
     ("can_exit_reasons", "why", "", str),
     ("can_cpu_percent_per_process", "CPU while stepping (100 = one core)", "%", _cpu),
+    ("can_cpu_percent_critical", "CPU of the bridge's process (the critical path)", "%",
+     _num(1)),
+    ("can_bridge_timeouts", "the bridge's watchdogs (its defaults, a rig's)", "", str),
+    ("can_bridge_faults", "faults the bridge latched", "", str),
+    ("can_stale_safe_commands", "the controller's stale-state safe commands", "", str),
     ("can_rmse_mm", "RMSE", "mm", MM),
+    ("can_max_error_mm", "max |e|", "mm", MM),
+    ("can_rmse_ratio_to_sim", "RMSE against the same run on the simulated plant", "x",
+     _num(2)),
+    ("can_max_error_ratio_to_sim", "max |e| against the same run on the simulated plant",
+     "x", _num(2)),
 ]  # fmt: skip
 
 OTHER_ROWS: list[Row] = [
@@ -198,7 +208,7 @@ def render(results: Mapping[str, Any]) -> str:
     if can:
         lines += [
             "",
-            "## The loop over CAN (`--plant can`: bridge + bench emulator, UDP on 127.0.0.1)",
+            "## The loop over CAN (`--plant emulator`: bridge + bench emulator, UDP on 127.0.0.1)",
             "",
             *can,
         ]

@@ -9,6 +9,8 @@ uint8 STATE_FAULT=2      # a fault is latched: safe command until ~/arm clears i
 
 std_msgs/Header header
 uint8 state
+uint8 lifecycle_state          # the node's lifecycle state, lifecycle_msgs/State ids:
+                               # 1 unconfigured, 2 inactive, 3 active, 4 finalized
 bool estop                     # the `estop` topic latched an emergency stop
 string[] faults                # every fault latched since the last arm, with its cause
 string last_transition         # the last arm / disarm / fault / reconnect, with its cause
@@ -30,6 +32,6 @@ uint64 implausible_samples      # samples published with a channel the limits.* 
 uint64 implausible_range        # channels outside their range (a pressure above supply + margin)
 uint64 implausible_rate         # channels faster than the rod's speed, acceleration, pressure rate
 uint64 incomplete_samples      # samples published with a channel missing (NaN, flagged)
-string bus_state               # active | error_passive | bus_off | disconnected
+string bus_state               # active | error_passive | bus_off | disconnected | closed (cleaned up)
 uint32 bus_error_frames        # error frames seen
 uint32 reconnects              # times the interface was reopened after a fault

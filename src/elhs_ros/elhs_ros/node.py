@@ -50,7 +50,7 @@ from elhs_ros import topics
 from elhs_ros.parameters import SuiteParameters
 from elhs_ros.sources import SourceGuard
 
-__all__ = ["ElhsNode", "Samples", "prepare_loop", "spin_nodes"]
+__all__ = ["ElhsNode", "Samples", "prepare_loop", "spin_nodes", "without_node_name"]
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
@@ -359,9 +359,43 @@ def prepare_loop(realtime: bool) -> None:
         gc.disable()
 
 
-def spin_nodes(make_nodes: Callable[[], list[ElhsNode]], argv: Sequence[str] | None = None) -> int:
-    """Create the nodes, spin them until SIGINT/SIGTERM or a node asks to stop; exit code."""
+def without_node_name(args: Sequence[str]) -> list[str]:
+    """The command line of a composed process without global node-name remaps
+    (``-r __node:=<name>``, which would give every node of the process that one name):
+    launch_ros' ``LifecycleNode`` action adds one for the bridge that shares the
+    critical path's process; its nodes keep their own names."""
+    out: list[str] = []
+    ros = False
+    i = 0
+    while i < len(args):
+        a = args[i]
+        if a == "--ros-args":
+            ros = True
+        elif a == "--":
+            ros = False
+        elif (
+            ros
+            and a in ("-r", "--remap")
+            and i + 1 < len(args)
+            and args[i + 1].startswith(("__node:=", "__name:="))
+        ):
+            i += 2
+            continue
+        out.append(a)
+        i += 1
+    return out
+
+
+def spin_nodes(
+    make_nodes: Callable[[], list[ElhsNode]],
+    argv: Sequence[str] | None = None,
+    composed: bool = False,
+) -> int:
+    """Create the nodes, spin them until SIGINT/SIGTERM or a node asks to stop; exit code.
+    ``composed``: several nodes in this process, each keeping its own name."""
     args = list(sys.argv if argv is None else argv)
+    if composed:
+        args = without_node_name(args)
     limit_math_threads()
     realtime_priority()  # before rclpy.init: the DDS threads inherit it
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
