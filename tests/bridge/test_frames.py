@@ -71,6 +71,41 @@ def test_one_encode_gives_the_bytes_cantools_packs_with_the_crc(codec: Codec) ->
             assert fast == bytes(msg.encode(both, strict=True)), msg.name
 
 
+def test_the_compiled_plans_pack_and_unpack_as_cantools(codec: Codec) -> None:
+    """Every frame of the bench's DBC has a plan; on random values and random bytes it
+    gives cantools' bytes and cantools' values, and refuses what cantools' strict
+    encode refuses (out of range, a signal missing, an unknown one)."""
+    rng = random.Random(17)
+    for msg in codec.db.messages:
+        plan = codec.plans[msg.frame_id]
+        assert plan is not None, msg.name
+        for _ in range(300):
+            values = {
+                s.name: (
+                    rng.randint(int(s.minimum), int(s.maximum))
+                    if s.scale == 1
+                    else rng.uniform(s.minimum, s.maximum)
+                )
+                for s in msg.signals
+            }
+            assert bytes(plan.encode(values)) == bytes(msg.encode(values, strict=True))
+            data = bytes(rng.randrange(256) for _ in range(msg.length))
+            want = {k: float(v) for k, v in msg.decode(data, decode_choices=False).items()}
+            assert plan.decode(data) == want, msg.name
+        good = {s.name: s.minimum for s in msg.signals}
+        first = msg.signals[0]
+        for bad in (
+            {**good, first.name: first.maximum + 1},
+            {**good, first.name: first.minimum - 1},
+            {k: v for k, v in good.items() if k != first.name},
+            {**good, "NoSuchSignal": 0},
+        ):
+            with pytest.raises(cantools.database.EncodeError):
+                msg.encode(bad, strict=True)
+            with pytest.raises(cantools.database.EncodeError):
+                plan.encode(bad)
+
+
 def test_sensor_round_trip_through_the_calibration(codec: Codec) -> None:
     cal = Calibration.from_params(BridgeParams())
     checker = FrameChecker(codec)

@@ -7,6 +7,7 @@ N, as on a real-time box; the run's orchestrator sets it for each process it sta
 
 from __future__ import annotations
 
+import gc
 import os
 import sys
 from typing import Any
@@ -14,6 +15,7 @@ from typing import Any
 __all__ = [
     "MATH_THREAD_VARIABLES",
     "limit_math_threads",
+    "quiet_collector",
     "realtime_priority",
     "scheduler",
     "tight_timer_slack",
@@ -63,3 +65,14 @@ def tight_timer_slack() -> None:
         ctypes.CDLL(None).prctl(29, 1000, 0, 0, 0)  # PR_SET_TIMERSLACK, ns
     except (OSError, AttributeError):
         pass
+
+
+def quiet_collector(realtime: bool) -> None:
+    """Before a 1 kHz loop: what exists now lives for the whole run, so it leaves the
+    collector's full passes (``gc.freeze``); in real time the automatic collections
+    are off (``gc.disable``; refcounting frees the messages and samples), since their
+    pauses grow with the heap and made most of a loop's latency tail."""
+    gc.collect()
+    gc.freeze()
+    if realtime:
+        gc.disable()

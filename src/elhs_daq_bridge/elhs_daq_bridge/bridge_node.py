@@ -215,7 +215,10 @@ class BridgeNode(LifecycleNodeMixin, ElhsNode):
         self._activation = (ok, why)
         self._log_events()
         self.publish_status()
-        self.publish_diagnostics()  # the operator's tools read the outcome there
+        if not ok:  # the operator's tools read why there (armed: the loop's next report;
+            # the graph queries of a report hold this thread for milliseconds, and the
+            # receive thread's 5 ms sensor watchdog runs from the arm on)
+            self.publish_diagnostics()
         return SUCCESS if ok else FAILURE
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:

@@ -63,7 +63,12 @@ from elhs_core.errors import ParameterError
 from elhs_core.node_params import BridgeParams, node_section
 from elhs_core.paramfile import load_params_file, parse_set
 from elhs_core.params import SuiteParams, flatten, from_mapping
-from elhs_core.realtime import limit_math_threads, realtime_priority
+from elhs_core.realtime import (
+    limit_math_threads,
+    quiet_collector,
+    realtime_priority,
+    tight_timer_slack,
+)
 from elhs_core.valve_side import SAFE_COMMAND_V
 from elhs_daq_bridge.frames import (
     CONFIG,
@@ -446,6 +451,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     notifier = can.Notifier(bus, [emu.on_message])
     if args.valve == "canopen":
         emu.attach_cia408_valve(notifier, args.refuse_active)
+    # a DAQ does not pause: no collector runs in its loop, its sleeps wake on time
+    quiet_collector(args.mode == "realtime")
+    tight_timer_slack()
     if args.ready_file:
         Path(args.ready_file).touch()
     stop = threading.Event()

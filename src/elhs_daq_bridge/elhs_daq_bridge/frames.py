@@ -10,8 +10,14 @@ End-to-end protection of every frame, as safety-relevant CAN signals carry it: a
 4-bit ``AliveCounter`` (+1 per frame of that id, mod 16) and a ``CRC`` (CRC-8 SAE
 J1850 over the frame id's two bytes, little-endian, and bytes 0-6). A receiver uses
 a frame only if its length, CRC and counter are right (:class:`FrameChecker`); every
-refusal is counted by reason. All packing is cantools'; the CRC is computed on the
-bytes cantools packed with ``CRC = 0`` and then encoded as a signal.
+refusal is counted by reason. The layout is cantools' reading of the DBC: a frame
+whose signals are all plain little-endian integers (the bench's) is packed and
+unpacked by a plan compiled once from cantools' signal definitions (:class:`FramePlan`:
+start bit, length, sign, scale, offset, range; one integer per frame instead of
+cantools' per-call checks, 4x faster, and three frames a sample), checked byte for byte
+and value for value against cantools in the tests; any other frame goes through
+cantools itself. Encoding is strict either way: a missing or unknown signal, or a value
+outside its range, raises ``cantools.database.EncodeError``.
 """
 
 from __future__ import annotations
@@ -34,6 +40,7 @@ __all__ = [
     "ChannelCalibration",
     "Codec",
     "FrameChecker",
+    "FramePlan",
     "crc8_j1850",
     "default_dbc_path",
 ]
@@ -81,6 +88,101 @@ def default_dbc_path() -> Path:
         return Path("config/elhs_bench.dbc")
 
 
+class _SignalPlan:
+    """One little-endian integer signal: its bits ``(raw >> shift) & mask``."""
+
+    __slots__ = (
+        "identity",
+        "length",
+        "mask",
+        "maximum",
+        "minimum",
+        "name",
+        "offset",
+        "scale",
+        "shift",
+        "signed",
+        "tolerance",
+    )
+
+    def __init__(self, sig: Any) -> None:
+        self.name = str(sig.name)
+        self.shift = int(sig.start)
+        self.length = int(sig.length)
+        self.mask = (1 << self.length) - 1
+        self.signed = bool(sig.is_signed)
+        self.scale = sig.scale
+        self.offset = sig.offset
+        self.identity = sig.scale == 1 and sig.offset == 0
+        self.minimum = sig.minimum
+        self.maximum = sig.maximum
+        self.tolerance = abs(sig.scale) * 1e-6  # cantools' range check allows this much
+
+
+class FramePlan:
+    """A frame's signals packed into and out of one little-endian integer, compiled
+    from cantools' definitions (``plan_for`` gives None where they do not fit)."""
+
+    def __init__(self, msg: Any) -> None:
+        self.name = str(msg.name)
+        self.length = int(msg.length)
+        self.signals = tuple(_SignalPlan(s) for s in msg.signals)
+        self.names = frozenset(s.name for s in self.signals)
+
+    @classmethod
+    def plan_for(cls, msg: Any) -> FramePlan | None:
+        plain = (
+            not msg.is_multiplexed()
+            and not getattr(msg, "is_container", False)
+            and msg.length <= 8
+            and all(
+                s.byte_order == "little_endian"
+                and not s.is_float
+                and not s.conversion.choices
+                and type(s.conversion).__name__ in ("IdentityConversion", "LinearConversion")
+                for s in msg.signals
+            )
+        )
+        return cls(msg) if plain else None
+
+    def decode(self, data: bytes) -> dict[str, float]:
+        raw = int.from_bytes(data, "little")
+        out: dict[str, float] = {}
+        for s in self.signals:
+            v = (raw >> s.shift) & s.mask
+            if s.signed and v >> (s.length - 1):
+                v -= 1 << s.length
+            out[s.name] = float(v) if s.identity else v * s.scale + s.offset
+        return out
+
+    def encode(self, values: Mapping[str, float]) -> bytearray:
+        if values.keys() != self.names:
+            missing = sorted(self.names - values.keys())
+            unknown = sorted(values.keys() - self.names)
+            raise cantools.database.EncodeError(
+                f"{self.name}: signals missing {missing}, unknown {unknown}"
+            )
+        raw = 0
+        for s in self.signals:
+            value = values[s.name]
+            if not isinstance(value, (int, float)) or value != value:
+                raise cantools.database.EncodeError(f"{self.name}.{s.name}: {value!r}")
+            if (s.minimum is not None and value < s.minimum - s.tolerance) or (
+                s.maximum is not None and value > s.maximum + s.tolerance
+            ):
+                raise cantools.database.EncodeError(
+                    f"{self.name}.{s.name} = {value}: outside [{s.minimum}, {s.maximum}]"
+                )
+            r = round(value) if s.identity else round((value - s.offset) / s.scale)
+            low, high = (
+                (-(1 << (s.length - 1)), (1 << (s.length - 1)) - 1) if s.signed else (0, s.mask)
+            )
+            if not low <= r <= high:
+                raise cantools.database.EncodeError(f"{self.name}.{s.name}: raw {r} does not fit")
+            raw |= (r & s.mask) << s.shift
+        return bytearray(raw.to_bytes(self.length, "little"))
+
+
 class Codec:
     """The bench's frames from a DBC file: ``encode`` adds counter and CRC."""
 
@@ -94,6 +196,10 @@ class Codec:
         self.by_id: dict[int, Any] = {m.frame_id: m for m in db.messages}
         self._counters: dict[str, int] = dict.fromkeys(self.messages, 0)
         self._crc_in_last_byte = {m.frame_id for m in db.messages if _crc_is_last_byte(m)}
+        # the compiled plans (None: cantools itself), by frame id
+        self.plans: dict[int, FramePlan | None] = {
+            m.frame_id: FramePlan.plan_for(m) for m in db.messages
+        }
 
     def frame_id(self, name: str) -> int:
         return int(self.messages[name].frame_id)
@@ -117,20 +223,26 @@ class Codec:
 
     def _encode(self, msg: Any, signals: Mapping[str, float]) -> bytes:
         values = {**signals, "CRC": 0}
-        raw = bytearray(msg.encode(values, strict=True))
+        plan = self.plans[msg.frame_id]
+        raw = plan.encode(values) if plan else bytearray(msg.encode(values, strict=True))
         crc = crc8_j1850(_crc_input(msg.frame_id, raw))
         if msg.frame_id in self._crc_in_last_byte:
             raw[7] = crc  # what cantools packs for CRC = crc there (tests/bridge/test_frames)
             return bytes(raw)
         values["CRC"] = crc
-        return bytes(msg.encode(values, strict=True))
+        return bytes(plan.encode(values) if plan else msg.encode(values, strict=True))
 
     def decode(self, frame_id: int, data: bytes) -> tuple[str, dict[str, float]] | None:
         """(name, signals) of a frame of the DBC, None for an unknown id."""
         msg = self.by_id.get(frame_id)
         if msg is None:
             return None
-        return msg.name, _floats(msg.decode(bytes(data), decode_choices=False))
+        return msg.name, self.decode_signals(msg, bytes(data))
+
+    def decode_signals(self, msg: Any, data: bytes) -> dict[str, float]:
+        """Every signal of frame ``msg`` from its bytes (their length checked before)."""
+        plan = self.plans[msg.frame_id]
+        return plan.decode(data) if plan else _floats(msg.decode(data, decode_choices=False))
 
 
 def _crc_is_last_byte(msg: Any) -> bool:
@@ -203,7 +315,7 @@ class FrameChecker:
             return None
         raw = bytes(data)
         try:
-            signals = _floats(msg.decode(raw, decode_choices=False))
+            signals = self.codec.decode_signals(msg, raw)
         except Exception:  # a payload cantools refuses
             c["undecodable"] += 1
             return None

@@ -45,7 +45,13 @@ from rclpy.signals import SignalHandlerOptions
 
 from elhs_core.errors import ParameterError
 from elhs_core.node_params import CommonNodeParams
-from elhs_core.realtime import limit_math_threads, realtime_priority, scheduler, tight_timer_slack
+from elhs_core.realtime import (
+    limit_math_threads,
+    quiet_collector,
+    realtime_priority,
+    scheduler,
+    tight_timer_slack,
+)
 from elhs_ros import topics
 from elhs_ros.parameters import SuiteParameters
 from elhs_ros.sources import SourceGuard
@@ -348,15 +354,10 @@ def prepare_loop(realtime: bool) -> None:
     # of the loop where a node first logged mid-run (an impostor's appearance).
     # Built now, before the loop; a log call then costs about 1 ms.
     inspect.getframeinfo(inspect.currentframe())  # type: ignore[arg-type]
-    # everything built so far lives for the whole run: keep it out of the
-    # collector's full passes (fewer, shorter pauses in the 1 kHz loop)
-    gc.collect()
-    gc.freeze()
-    if realtime:
-        # no automatic collection in the 1 kHz loop: its pauses made most of the
-        # latency tail (measured p99 1.2-1.4 ms with it, 0.84 ms without);
-        # refcounting frees the messages, and the few cycles are counted at exit
-        gc.disable()
+    # no automatic collection in the real-time loop: its pauses made most of the
+    # latency tail (measured p99 1.2-1.4 ms with it, 0.84 ms without); the few
+    # cycles are counted at exit
+    quiet_collector(realtime)
 
 
 def without_node_name(args: Sequence[str]) -> list[str]:

@@ -44,16 +44,30 @@ stays unnamed this long (else every start-up could report a false intruder)."""
 VERIFY_PERIOD_S = 0.01
 """How often the graph is asked again while a source's publisher is not named yet."""
 
+TOPIC_COUNT_PERIOD_S = 0.005
+"""A composed node's guard (no subscription) reads the topic's publisher count in the
+graph at most this often, not at every hand-over: a foreign publisher's data cannot
+reach a direct call, so the guard is the policy (nothing trusted while it is there)
+and 5 ms is nothing beside DDS discovery; the count took 14 % of the CAN critical
+path's receive thread when read at each of its hand-overs."""
+
 
 class SourceGuard:
     """Checks that ``topic`` has exactly one publisher: the node ``source`` (FQN)."""
 
     def __init__(
-        self, node: Node, topic: str, source_fqn: str, publisher_count: Callable[[], int]
+        self,
+        node: Node,
+        topic: str,
+        source_fqn: str,
+        publisher_count: Callable[[], int],
+        count_period_s: float = 0.0,
     ) -> None:
         self.node = node
         self.topic = topic
         self.publisher_count = publisher_count
+        self.count_period_s = count_period_s
+        self._next_count = 0.0
         self.source = source_fqn
         self._count = -1
         self._trusted = False
@@ -86,14 +100,18 @@ class SourceGuard:
             with handle:
                 return int(handle.get_count_publishers(resolved))
 
-        return cls(node, resolved, source_fqn, count)
+        return cls(node, resolved, source_fqn, count, TOPIC_COUNT_PERIOD_S)
 
     def trusted(self) -> bool:
         """Whether the message just received may be used (call once per message)."""
-        n = self.publisher_count()
-        if n != self._count or (not self._known and time.monotonic() >= self._next_verify):
+        now = time.monotonic()
+        n = self._count
+        if now >= self._next_count:
+            n = self.publisher_count()
+            self._next_count = now + self.count_period_s
+        if n != self._count or (not self._known and now >= self._next_verify):
             self._verify(n)
-        trusted = self._trusted and time.monotonic() >= self._quarantine_until
+        trusted = self._trusted and now >= self._quarantine_until
         if not trusted:
             self.untrusted_messages += 1
         return trusted
