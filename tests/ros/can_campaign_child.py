@@ -18,6 +18,7 @@ sent, at which samples.
 from __future__ import annotations
 
 import json
+import os
 import select
 import socket
 import struct
@@ -25,7 +26,7 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from elhs_bringup.run import Suite, free_port, workspace_root
 from elhs_core.node_params import BridgeParams
@@ -39,28 +40,59 @@ FUTURE, VERBATIM, RESIGNED, JUMP, OVER_SUPPLY, INTRUDER = 300, 400, 500, 600, 70
 DURATION_S = 1.5
 
 
-class Attacker:
-    """The node on the bus: forwards emulator -> bridge and bridge -> emulator, and
-    injects towards the bridge at the samples above."""
+class Relay:
+    """A node on the bus between the emulator and the bridge: forwards every frame both
+    ways (emulator -> bridge on ``relay_port``, bridge -> emulator on
+    ``relay_back_port``) and hands each to :meth:`observe` / :meth:`observe_back` with
+    the monotonic time it passed."""
 
     def __init__(self, relay_port: int, relay_back_port: int, bridge: int, emu: int) -> None:
         self.codec = Codec(None)
-        self.cal = Calibration.from_params(BridgeParams())
         self.bridge, self.emu = bridge, emu
         self.rx = self._bind(relay_port)
         self.back = self._bind(relay_back_port)
-        self.history: dict[int, dict[str, tuple[bytes, dict[str, float]]]] = {}
-        self.counter: dict[str, int] = {}
-        self.sent: dict[str, list[int]] = {}
-        self.done: set[int] = set()
         self.stop = threading.Event()
         self.thread = threading.Thread(target=self.run, daemon=True)
+        self.priority = 0  # SCHED_FIFO of the relaying thread (0: normal)
+
+    def run(self) -> None:
+        if self.priority:  # on Linux this thread only: a node on a bus is hardware
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.priority))
+        while not self.stop.is_set():
+            ready, _, _ = select.select([self.rx, self.back], [], [], 0.05)
+            for sock in ready:
+                packet = sock.recv(128)
+                now = time.monotonic()
+                if sock is self.back:
+                    self.back.sendto(packet, (HOST, self.emu))
+                    self.observe_back(packet, now)
+                    continue
+                self.rx.sendto(packet, (HOST, self.bridge))
+                self.observe(packet, now)
+
+    def observe(self, packet: bytes, now: float) -> None:
+        """A frame from the emulator, just forwarded to the bridge at ``now``."""
+
+    def observe_back(self, packet: bytes, now: float) -> None:
+        """A frame from the bridge, just forwarded to the emulator at ``now``."""
 
     @staticmethod
     def _bind(port: int) -> socket.socket:
         s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         s.bind((HOST, port))
         return s
+
+
+class Attacker(Relay):
+    """The node on the bus: relays, and injects towards the bridge at the samples above."""
+
+    def __init__(self, relay_port: int, relay_back_port: int, bridge: int, emu: int) -> None:
+        super().__init__(relay_port, relay_back_port, bridge, emu)
+        self.cal = Calibration.from_params(BridgeParams())
+        self.history: dict[int, dict[str, tuple[bytes, dict[str, float]]]] = {}
+        self.counter: dict[str, int] = {}
+        self.sent: dict[str, list[int]] = {}
+        self.done: set[int] = set()
 
     def frame(self, name: str, signals: dict[str, float]) -> bytes:
         """A frame of ``name`` with the bus's next alive counter of that id, CRC signed."""
@@ -73,18 +105,7 @@ class Attacker:
         self.rx.sendto(packet, (HOST, self.bridge))
         self.sent.setdefault(what, []).append(seq)
 
-    def run(self) -> None:
-        while not self.stop.is_set():
-            ready, _, _ = select.select([self.rx, self.back], [], [], 0.05)
-            for sock in ready:
-                packet = sock.recv(128)
-                if sock is self.back:
-                    self.back.sendto(packet, (HOST, self.emu))
-                    continue
-                self.rx.sendto(packet, (HOST, self.bridge))
-                self.observe(packet)
-
-    def observe(self, packet: bytes) -> None:
+    def observe(self, packet: bytes, now: float) -> None:
         frame_id, _, dlc = HEADER.unpack_from(packet)
         decoded = self.codec.decode(frame_id, packet[HEADER.size : HEADER.size + dlc])
         if decoded is None or decoded[0] not in (SENSORS_A, SENSORS_B):
@@ -121,16 +142,16 @@ class Attacker:
         self.history.pop(seq - 250, None)
 
 
-def main(out: Path) -> int:
-    mapping = load_params_file(workspace_root() / "config" / "bench.yaml")
-    mapping["loop.duration_s"] = DURATION_S
-    mapping["controller.name"] = "pid"
-    params = from_mapping(mapping)
-    suite = Suite(params, out / "campaign", "lockstep", "control", {}, plant="emulator")
+R = TypeVar("R", bound=Relay)
+
+
+def on_the_bus(suite: Suite, relay_cls: type[R], priority: int = 0) -> R:
+    """A relay of ``relay_cls`` between the emulator and the bridge of ``suite`` (not
+    started yet), running: the bridge sends to the relay's second port, the emulator to
+    its first, so every frame passes through it, as every frame on a CAN bus reaches
+    every node."""
     bridge_port, emu_port = suite.can_ports
     relay, relay_back = free_port(), free_port()
-    # the bridge sends to the attacker's second port, the emulator to its first: every
-    # frame passes through it, as every frame on a CAN bus reaches every node
     suite.can_ports = (bridge_port, relay_back)
     plain = suite.emulator_command
 
@@ -141,8 +162,19 @@ def main(out: Path) -> int:
         return cmd
 
     suite.emulator_command = emulator_command  # type: ignore[method-assign]
-    attacker = Attacker(relay, relay_back, bridge_port, emu_port)
-    attacker.thread.start()
+    node = relay_cls(relay, relay_back, bridge_port, emu_port)
+    node.priority = priority
+    node.thread.start()
+    return node
+
+
+def main(out: Path) -> int:
+    mapping = load_params_file(workspace_root() / "config" / "bench.yaml")
+    mapping["loop.duration_s"] = DURATION_S
+    mapping["controller.name"] = "pid"
+    params = from_mapping(mapping)
+    suite = Suite(params, out / "campaign", "lockstep", "control", {}, plant="emulator")
+    attacker = on_the_bus(suite, Attacker)
     result: dict[str, Any] = {"run_dir": str(suite.run_dir)}
     try:
         suite.start()

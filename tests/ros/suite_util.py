@@ -161,6 +161,9 @@ def start_emulator(
     """The bench emulator in real time on the loopback UDP bus (``daq_port`` its own,
     ``bridge_port`` the bridge's), as the real DAQ already runs on its bus; returns once
     it has opened the bus (``ready``, its ready file, exists)."""
+    from elhs_bringup.layout import EMULATOR
+    from elhs_bringup.run import DEFAULT_RT_PRIORITY, process_priority
+
     emulator = subprocess.Popen(
         [
             sys.executable,
@@ -177,10 +180,11 @@ def start_emulator(
             "--ready-file",
             str(ready),
         ],
-        # a DAQ is real-time hardware: its stand-in at the critical path's SCHED_FIFO
-        # priority (at normal priority, beside the bridge's process at FIFO, it once
-        # went 5.4 ms without a sample right after the arm: a sensor watchdog fault)
-        env={**env, "ELHS_RT_PRIORITY": "20"},
+        # a DAQ is real-time hardware: its stand-in at the SCHED_FIFO priority make run
+        # gives it (elhs_bringup.run.process_priority; at normal
+        # priority, beside the bridge's process at FIFO, it once went 5.4 ms without a
+        # sample right after the arm: a sensor watchdog fault)
+        env={**env, "ELHS_RT_PRIORITY": str(process_priority(EMULATOR, DEFAULT_RT_PRIORITY))},
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,

@@ -143,6 +143,21 @@ def recorder_priority(rt_priority: int) -> int:
     return max(1, rt_priority - RECORDER_PRIORITY_BELOW)
 
 
+def process_priority(program: str, rt_priority: int) -> int:
+    """The SCHED_FIFO priority of a run's ``program`` (0: normal priority): the recorder
+    below the critical path; the critical path and the emulator (the DAQ's stand-in) at
+    ``rt_priority``. (The emulator one above it was tried: over CAN on this 2-core VM,
+    with the host stealing 20-43 % of the CPU meanwhile, the critical path then went
+    87-184 ms without handling a frame while arming, 5 of 5 runs; at the same priority
+    each run armed and latched the 5 ms sensor watchdog within seconds, 4 of 4, with
+    0.2-15 % steal: inconclusive, so the priorities stay as they were.)"""
+    if rt_priority <= 0:
+        return 0
+    if program == "recorder":
+        return recorder_priority(rt_priority)
+    return rt_priority
+
+
 def fifo_permitted(priority: int) -> bool:
     """Whether this user may run a process at SCHED_FIFO ``priority`` (root, CAP_SYS_NICE
     or an rtprio limit; a container may refuse even root): tried in a short child."""
@@ -426,7 +441,7 @@ class Suite:
         for prog in self.programs():
             log = open(run / "logs" / f"{prog}.log", "wb")  # noqa: SIM115
             env = dict(self.env)
-            prio = recorder_priority(self.rt_priority) if prog == "recorder" else self.rt_priority
+            prio = process_priority(prog, self.rt_priority)
             if prio:
                 env["ELHS_RT_PRIORITY"] = str(prio)
             self.procs[prog] = subprocess.Popen(

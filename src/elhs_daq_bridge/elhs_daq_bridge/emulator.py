@@ -373,6 +373,7 @@ class Emulator:
             valve_command_applied_v=a[:, 1],
             position_m=a[:, 2],
             wall_time_s=a[:, 3],
+            t0_monotonic_s=self._t0,  # wall_time_s is time.monotonic() - this
             counters=json.dumps(self.counters),
         )
 
