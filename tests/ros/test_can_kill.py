@@ -79,7 +79,5 @@ def test_a_killed_process_on_the_bus_leaves_the_valve_safe_in_time(
         assert safe, valve[-5:]
         assert all(en == 1 for t, en, _ in valve if killed - 0.5 < t <= t_last)  # was armed
         deadline = safe[0][0] - t_last
-        print(
-            f"emulator killed: Enable 0 {deadline * 1e3:.2f} ms after the last sample"
-        )
+        print(f"emulator killed: Enable 0 {deadline * 1e3:.2f} ms after the last sample")
         assert deadline <= SENSOR_TIMEOUT_S + PERIOD_S, deadline
