@@ -250,6 +250,27 @@ def bench_can(
     return result
 
 
+def bench_can_chain() -> dict[str, Any]:
+    """The composed CAN chain's CPU per sample, bare and with one subscriber
+    (:mod:`elhs_bringup.chain_bench`): the ``can_chain_*`` keys."""
+    out: dict[str, Any] = {}
+    for key, extra in (("", []), ("_subscribed", ["--subscribed"])):
+        done = subprocess.run(
+            [sys.executable, "-m", "elhs_bringup.chain_bench", *extra],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        lines = [ln for ln in done.stdout.splitlines() if ln.startswith("{")]
+        if done.returncode != 0 or not lines:
+            out[f"can_chain{key}_error"] = (done.stderr.strip().splitlines() or ["failed"])[-1]
+            continue
+        r = json.loads(lines[-1])
+        out[f"can_chain_cpu_us_per_sample{key}"] = r["cpu_us_per_sample"]
+        out[f"can_chain{key}_faults"] = r["faults"]
+    return out
+
+
 PINGPONG_VARIANTS = (
     # (name, layout: two processes or one, --message, Fast DDS data sharing allowed)
     ("processes_unbounded", "processes", "unbounded", False),
@@ -405,6 +426,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     result["can_layouts"] = {
         "control": bench_can(runs, 10.0, args.rt_priority, controller, compose="control", sim=rt10)
     }
+    print("bench: the CAN chain's CPU per sample (bare, with a subscriber)", flush=True)
+    result.update(bench_can_chain())
     print("bench: rclpy ping-pong floor (four transports, 10 s each)", flush=True)
     result.update(bench_pingpong(10.0, args.rt_priority))
     p99 = result.get("state_to_command_latency_us_p99")

@@ -142,7 +142,7 @@ class BridgeNode(LifecycleNodeMixin, ElhsNode):
         self.network: Any = None
         self.link = BusLink(
             self._open_bus,
-            self._on_frame,
+            self.on_frame,
             self._on_bus_lost,
             self._on_bus_open,
             reconnect_period_s=b.reconnect_period_s,
@@ -351,7 +351,8 @@ class BridgeNode(LifecycleNodeMixin, ElhsNode):
                 return
 
     # -- frames in (notifier thread) -------------------------------------------------------
-    def _on_frame(self, msg: can.Message) -> None:
+    def on_frame(self, msg: can.Message) -> None:
+        """A frame from the bus (python-can's receive thread; the CPU benchmark)."""
         now = time.monotonic()
         if self.cia is not None and msg.arbitration_id not in self.codec.by_id:
             return  # CANopen traffic: the canopen library's

@@ -119,6 +119,10 @@ CAN_ROWS: list[Row] = [
      _num(2)),
     ("can_max_error_ratio_to_sim", "max |e| against the same run on the simulated plant",
      "x", _num(2)),
+    ("can_chain_cpu_us_per_sample", "the composed chain's CPU per sample, nobody subscribed "
+     "(`elhs_bringup.chain_bench`; 1000 = a whole core at 1 kHz)", "us", US),
+    ("can_chain_cpu_us_per_sample_subscribed", "the same, one subscriber to its four topics "
+     "(as the recorder)", "us", US),
 ]  # fmt: skip
 
 OTHER_ROWS: list[Row] = [
