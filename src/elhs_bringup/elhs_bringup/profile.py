@@ -6,8 +6,9 @@ the middle of it, for ``--sample-s`` seconds, measures each of its processes two
 * per thread, from ``/proc/<pid>/task/*/stat``: the CPU of the Python main thread
   (the executor and the nodes) against the threads Fast DDS and python-can start
   (receive, event, notifier threads), in % of one core;
-* the main thread's Python stacks, sampled by py-spy (``--nonblocking``, so the
-  process is not paused): the share of the samples whose innermost frame is in each
+* the Python stacks of every thread, sampled by py-spy (``--nonblocking``, so the
+  process is not paused; ``--threads``, the share of each thread given): the share of
+  the samples whose innermost frame is in each
   category (``CATEGORIES``), and the innermost frames that take most. Time inside a
   C extension shows as the Python line that called it (``Publisher.publish``,
   ``executor.spin_once``).
@@ -105,6 +106,10 @@ def _thread_cpu(pid: int) -> dict[str, float]:
     """CPU seconds per thread name (threads of the same name summed)."""
     out: dict[str, float] = {}
     tick = os.sysconf("SC_CLK_TCK")
+    try:
+        comm = Path(f"/proc/{pid}/comm").read_text().strip()
+    except OSError:
+        comm = ""
     for task in Path(f"/proc/{pid}/task").iterdir():
         try:
             stat = (task / "stat").read_text()
@@ -113,25 +118,37 @@ def _thread_cpu(pid: int) -> dict[str, float]:
         name = stat[stat.index("(") + 1 : stat.rindex(")")]
         fields = stat.rsplit(")", 1)[1].split()
         label = "main (Python)" if task.name == str(pid) else name
+        if label == comm:  # a thread Python started (python-can's receive thread...)
+            label = "other Python threads"
         out[label] = out.get(label, 0.0) + (int(fields[11]) + int(fields[12])) / tick
     return out
 
 
 def _aggregate(raw: Path) -> dict[str, Any]:
+    """Innermost frames of py-spy's raw stacks (``--threads``: each stack starts with
+    its thread, ``thread (<tid>): <name>``, counted per thread name too)."""
     leaf: Counter[str] = Counter()
+    threads: Counter[str] = Counter()
     total = 0
     for line in raw.read_text().splitlines():
         stack, _, n = line.rpartition(" ")
         if not stack:
             continue
+        frames = stack.split(";")
+        if frames[0].startswith("thread ("):
+            threads[frames[0].split("): ", 1)[-1]] += int(n)
+            frames = frames[1:]
+        if not frames:
+            continue
         count = int(n)
         total += count
-        leaf[stack.split(";")[-1]] += count
+        leaf[frames[-1]] += count
     cats: Counter[str] = Counter()
     for frame, k in leaf.items():
         cats[categorize(frame)] += k
     return {
         "samples": total,
+        "threads": {k: round(v / sum(threads.values()), 4) for k, v in threads.most_common()},
         "categories": {k: round(v / total, 4) for k, v in cats.most_common()} if total else {},
         "top_frames": [[f, round(k / total, 4)] for f, k in leaf.most_common(8)] if total else [],
     }
@@ -202,6 +219,7 @@ def profile(
                     proc, out = spies[p]
                     text, _ = proc.communicate(timeout=sample_s + 30)
                     if out.exists():
+                        # every thread's stacks since --threads (the key kept for the JSON)
                         entry["python_main_thread"] = _aggregate(out)
                     else:
                         entry["py_spy_error"] = text.strip().splitlines()[-1:] or ["failed"]
@@ -252,7 +270,10 @@ def render(out: dict[str, Any]) -> str:
             lines += [f"| {t} | {v:g} |" for t, v in p["threads_cpu_percent"].items() if v >= 0.5]
             main = p.get("python_main_thread")
             if main and main["samples"]:
-                lines += ["", f"Main thread, {main['samples']} py-spy samples:", ""]
+                shares = ", ".join(
+                    f"{k} {100 * v:.0f} %" for k, v in main.get("threads", {}).items()
+                )
+                lines += ["", f"Python stacks, {main['samples']} py-spy samples ({shares}):", ""]
                 lines += ["| innermost frame in | share of samples |", "|---|---|"]
                 lines += [f"| {k} | {100 * v:.1f} % |" for k, v in main["categories"].items()]
                 lines += ["", "| innermost frame | share |", "|---|---|"]
@@ -293,7 +314,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     result: dict[str, Any] = {}
     for key, plant, layout in runs:
         print(f"profile: plant {plant}, layout {layout}, {args.duration:g} s real time", flush=True)
-        r = profile(args.duration, args.sample_s, layout, args.rate, plant)
+        # over CAN the run arms after its pre-arm checks: 10 s more, so that the window
+        # falls in the stepping and not on the stats written at the end
+        duration = args.duration + (10.0 if plant == "emulator" else 0.0)
+        r = profile(duration, args.sample_s, layout, args.rate, plant)
         r["total_cpu_percent"] = round(sum(p["cpu_percent"] for p in r["processes"].values()), 1)
         result[key] = r
     out = {
