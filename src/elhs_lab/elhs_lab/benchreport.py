@@ -114,10 +114,10 @@ CAN_ROWS: list[Row] = [
     ("can_bridge_faults", "faults the bridge latched", "", str),
     ("can_stale_safe_commands", "the controller's stale-state safe commands", "", str),
     ("can_rmse_mm", "RMSE", "mm", MM),
-    ("can_max_error_mm", "max |e|", "mm", MM),
+    ("can_max_error_mm", "largest tracking error", "mm", MM),
     ("can_rmse_ratio_to_sim", "RMSE against the same run on the simulated plant", "x",
      _num(2)),
-    ("can_max_error_ratio_to_sim", "max |e| against the same run on the simulated plant",
+    ("can_max_error_ratio_to_sim", "largest error against the same run on the simulated plant",
      "x", _num(2)),
     ("can_chain_cpu_us_per_sample", "the composed chain's CPU per sample, nobody subscribed "
      "(`elhs_bringup.chain_bench`; 1000 = a whole core at 1 kHz)", "us", US),
