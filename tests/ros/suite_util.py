@@ -162,24 +162,10 @@ def start_emulator(
     ``bridge_port`` the bridge's), as the real DAQ already runs on its bus; returns once
     it has opened the bus (``ready``, its ready file, exists)."""
     from elhs_bringup.layout import EMULATOR
-    from elhs_bringup.run import DEFAULT_RT_PRIORITY, process_priority
+    from elhs_bringup.run import DEFAULT_RT_PRIORITY, emulator_argv, process_priority
 
     emulator = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "elhs_daq_bridge.emulator",
-            "--interface",
-            "udp",
-            "--channel",
-            f"{daq_port}>{bridge_port}",
-            "--mode",
-            "realtime",
-            "--params",
-            str(CONFIG / "bench.yaml"),
-            "--ready-file",
-            str(ready),
-        ],
+        emulator_argv(f"{daq_port}>{bridge_port}", "realtime", CONFIG / "bench.yaml", ready),
         # a DAQ is real-time hardware: its stand-in at the SCHED_FIFO priority make run
         # gives it (elhs_bringup.run.process_priority; at normal
         # priority, beside the bridge's process at FIFO, it once went 5.4 ms without a

@@ -298,6 +298,32 @@ class Monitor:
         self._rclpy.try_shutdown()
 
 
+def emulator_argv(
+    channel: str,
+    mode: str,
+    params: Path,
+    ready_file: Path | None = None,
+    extra: Sequence[str] = (),
+) -> list[str]:
+    """The bench emulator's command line on the loopback UDP bus (``channel``
+    ``LOCAL>PEER``), as a run, the launch file and a test (a rig's DAQ) start it."""
+    return [
+        sys.executable,
+        "-m",
+        "elhs_daq_bridge.emulator",
+        "--interface",
+        "udp",
+        "--channel",
+        channel,
+        "--mode",
+        mode,
+        "--params",
+        str(params),
+        *(["--ready-file", str(ready_file)] if ready_file is not None else []),
+        *extra,
+    ]
+
+
 class Suite:
     """The processes of one run, for the CLI and the tests."""
 
@@ -364,30 +390,23 @@ class Suite:
 
     def emulator_command(self) -> list[str]:
         run = self.run_dir
-        return [
-            sys.executable,
-            "-m",
-            "elhs_daq_bridge.emulator",
-            "--interface",
-            "udp",
-            "--channel",
+        return emulator_argv(
             f"{self.can_ports[1]}>{self.can_ports[0]}",
-            "--mode",
             self.mode,
-            "--params",
-            str(run / "params.yaml"),
-            "--truth",
-            str(run / "stats" / "emulator_truth.npz"),
-            "--ready-file",
-            str(run / "stats" / "emulator.ready"),
-            *(["--valve", "canopen"] if self.layout.valve == "canopen" else []),
-            *[
-                a
-                for k, v in self.node_params.items()
-                if k.startswith("bridge.")
-                for a in ("--set", f"{k}={v}")
+            run / "params.yaml",
+            run / "stats" / "emulator.ready",
+            [
+                "--truth",
+                str(run / "stats" / "emulator_truth.npz"),
+                *(["--valve", "canopen"] if self.layout.valve == "canopen" else []),
+                *[
+                    a
+                    for k, v in self.node_params.items()
+                    if k.startswith("bridge.")
+                    for a in ("--set", f"{k}={v}")
+                ],
             ],
-        ]
+        )
 
     def command(self, prog: str) -> list[str]:
         if prog == EMULATOR:

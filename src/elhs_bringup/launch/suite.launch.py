@@ -35,7 +35,6 @@ hand-over, real time only); empty: ``all`` in real time, ``none`` in lockstep.
 from __future__ import annotations
 
 import os
-import sys
 from pathlib import Path
 
 from launch import LaunchDescription
@@ -44,7 +43,7 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import LifecycleNode, Node
 
 from elhs_bringup.layout import PlantKind, layout_for
-from elhs_bringup.run import free_port
+from elhs_bringup.run import emulator_argv, free_port
 from elhs_core.params import flatten, to_mapping
 from elhs_core.rig import load_rig, rig_params
 from elhs_lab.experiments import choose_gain_set, gain_values
@@ -113,16 +112,13 @@ def _nodes(context, *args, **kwargs):
                 "bridge.backend": layout.valve,
             }
         )
-        actions.append(
-            ExecuteProcess(
-                cmd=[
-                    sys.executable, "-m", "elhs_daq_bridge.emulator", "--interface", "udp",
-                    "--channel", f"{daq_port}>{bridge_port}", "--mode", mode,
-                    "--params", str(cfg / f"{preset}.yaml"), "--valve", layout.valve,
-                ],
-                output="screen",
-            )
-        )  # fmt: skip
+        cmd = emulator_argv(
+            f"{daq_port}>{bridge_port}",
+            mode,
+            cfg / f"{preset}.yaml",
+            extra=["--valve", layout.valve],
+        )
+        actions.append(ExecuteProcess(cmd=cmd, output="screen"))
     if layout.over_can:
         params[-1]["state_source"] = "daq_bridge"
     for program in layout.ros_programs():
