@@ -33,8 +33,10 @@ def test_a_node_on_the_bus_gets_nothing_used_and_the_safe_stop_holds(
     bridge, frames = stats["bridge"], stats["frames"]
     # SampleSeq + 3000: refused by the sequence window (both frames), nothing held back
     assert bridge["seq_jump_frames"] >= 2, bridge
-    # a verbatim replay of a 1-s-old frame: its alive counter is old (the frame checks)
-    assert frames["counter_jump"] >= 2, frames
+    # a verbatim replay of a 1-s-old frame: its alive counter is old (the frame checks): a
+    # jump, or the last counter again when the frames between were a multiple of 16 (the
+    # lockstep hold repeats frames while it waits, so how many is the scheduling's)
+    assert frames["counter_jump"] + frames["repeated_counter"] >= 2, frames
     # the same frames re-signed with the current counter: behind the last sample
     assert bridge["old_sample_frames"] >= 2, bridge
     msgs = decode_bag(run_dir)

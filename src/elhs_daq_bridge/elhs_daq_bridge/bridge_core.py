@@ -709,10 +709,13 @@ class BridgeCore:
         if self.state != ARMED:
             return []
         b = self.params
-        if self.done and now - self._done_t > b.command_timeout_s:
-            self._finish()  # the last sample's command never came: end safely anyway
-            return self._safe_frames(now)
         cmd_limit = b.lockstep_timeout_s if self.lockstep else b.command_timeout_s
+        # the last sample's command never came: end safely anyway (in lockstep after the
+        # lockstep timeout: under load the last command took more than the real-time 5 ms
+        # and the run ended one valve step short)
+        if self.done and now - self._done_t > cmd_limit:
+            self._finish()
+            return self._safe_frames(now)
         if not self._commanded:
             # nothing drives the valve until the first command after arming (its output
             # is still the safe one), so the watchdog starts with that command
