@@ -121,7 +121,7 @@ def test_a_daq_restart_resynchronises_after_a_few_samples_and_is_logged() -> Non
     # 99 ms) nothing starts a resync; from 104 ms, 5 samples in sequence are adopted
     assert [s.daq_seq for s in out] == [8, 9, 10, 11]
     assert core.counters["seq_resyncs"] == 1
-    assert any("resynchronised" in e and "SampleSeq 8" in e for e in core.events), core.events
+    assert any("resynchronised" in e and "SampleSeq 8" in e for e in core.notices), core.notices
 
 
 def test_the_sequence_wraps_at_16_bits() -> None:
@@ -180,7 +180,7 @@ def test_after_a_silence_the_next_sample_ahead_is_taken_at_once() -> None:
     out += feed(core, sensor_frames(core, 35), 35 * DT)
     assert [s.daq_seq for s in out] == [34, 35] and out[0].flags == 0
     assert core.counters["seq_resyncs"] == 1 and core.counters["seq_jump_frames"] == 0
-    assert any("resumed at SampleSeq 34" in e for e in core.events), core.events
+    assert any("resumed at SampleSeq 34" in e for e in core.notices), core.notices
 
 
 def test_samples_lost_in_a_queue_are_skipped_not_a_blackout() -> None:
@@ -199,7 +199,7 @@ def test_samples_lost_in_a_queue_are_skipped_not_a_blackout() -> None:
         out += feed(core, sensor_frames(core, k + i), (k + i) * DT)
     assert [s.daq_seq for s in out] == list(range(k, k + 10))
     assert core.counters["lost_samples"] == 150 and core.counters["seq_jump_frames"] == 0
-    assert any("sensor samples lost: 150" in e for e in core.events), core.events
+    assert any("sensor samples lost: 150" in e for e in core.notices), core.notices
 
 
 def run_samples(core: BridgeCore, k: int, frames_of: Any, n: int) -> list[Any]:

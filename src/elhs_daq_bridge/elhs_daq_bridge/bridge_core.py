@@ -136,6 +136,7 @@ class BridgeCore:
     estopped: bool = False
     faults: list[str] = field(default_factory=list)
     events: list[str] = field(default_factory=list)
+    notices: list[str] = field(default_factory=list)
     counters: dict[str, int] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -203,7 +204,13 @@ class BridgeCore:
 
     # -- transitions -----------------------------------------------------------------
     def _event(self, text: str) -> None:
+        """A transition (arm, disarm, fault, stop, bus): logged and the last transition."""
         self.events.append(text)
+
+    def _notice(self, text: str) -> None:
+        """Something of the sensor stream worth a log line that is not a transition
+        (samples lost, a sequence resumed or resynchronised)."""
+        self.notices.append(text)
 
     def _valve_side(self, timeout_s: float) -> ValveSide:
         return ValveSide(
@@ -498,7 +505,7 @@ class BridgeCore:
             self._refused_seq = None
             self._frames_of_last = {name}
             c["lost_samples"] += lost
-            self._event(
+            self._notice(
                 f"sensor samples lost: {lost} (SampleSeq {daq_seq} after "
                 f"{silent_s * 1e3:.1f} ms without a frame)"
             )
@@ -514,7 +521,7 @@ class BridgeCore:
             self._refused_seq = None
             self._frames_of_last = {name}
             c["seq_resyncs"] += 1
-            self._event(
+            self._notice(
                 f"sensor sequence resumed at SampleSeq {daq_seq} after {silent_s * 1e3:.1f} ms "
                 f"of silence ({unwrapped - last} samples on)"
             )
@@ -526,7 +533,7 @@ class BridgeCore:
             if g.resynced:
                 c["seq_resyncs"] += 1
                 was = "-" if last is None else str(last % _SEQ_MOD)
-                self._event(
+                self._notice(
                     f"sensor sequence resynchronised: SampleSeq {daq_seq} adopted after "
                     f"{g.resync_samples} consecutive samples (was {was})"
                 )

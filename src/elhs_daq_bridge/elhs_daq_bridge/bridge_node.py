@@ -498,6 +498,9 @@ class BridgeNode(LifecycleNodeMixin, ElhsNode):
     def _log_events(self) -> None:
         with self.lock:
             events, self.core.events = self.core.events, []
+            notices, self.core.notices = self.core.notices, []
+        for n in notices:  # not transitions: bridge_status' last_transition stays
+            self.get_logger().info(n)
         for e in events:
             if "fault" in e or "refused" in e or "bus" in e:
                 self.get_logger().warning(e)
