@@ -55,6 +55,10 @@ help:
 	@echo "make analyze BAGS=\"runs/a runs/b\"  metrics, figures, tables and one HTML report of bags"
 	@echo "make identify BAGS=\"runs/a\"  fit the plant to bags -> results/identify/ (identified.yaml,"
 	@echo "             report); record with TRAJECTORY=excitation (pid); PARAMS=file for run/sim/tune"
+	@echo "make tune    tune every controller, same method and budget (BUDGET=160 runs a half, dask;"
+	@echo "             SCHEDULER=address for a cluster) -> config/tuned_gains.yaml, results/tuning.json"
+	@echo "make compare the comparison: every controller on the four experiments, both gain sets, the"
+	@echo "             robustness envelope -> results/, docs/results.md"
 	@echo "make lock    regenerate requirements/lock.txt from requirements/ros-jazzy.txt"
 	@echo "make clean   remove build/ install/ log/ (keeps .venv); distclean: also .venv"
 
@@ -108,7 +112,7 @@ test: $(SETUP_STAMP)
 bench: $(SETUP_STAMP)
 	@echo "==> bench: the core -> results/bench.json"
 	@mkdir -p results
-	$(WITH_ENV) python -m elhs_lab.bench --out results/bench.json
+	$(WITH_ENV) python -m elhs_lab.perf.benchmarks --out results/bench.json
 	@echo "==> bench: node suite in real time -> results/bench.json, docs/benchmarks-results.md"
 	$(WITH_ENV) python -m elhs_bringup.bench --out results/bench.json \
 		--markdown docs/benchmarks-results.md
@@ -128,11 +132,11 @@ compare: $(SETUP_STAMP)
 
 analyze: $(SETUP_STAMP)
 	@test -n "$(BAGS)" || { echo 'make analyze: give the bags, e.g. make analyze BAGS="runs/a runs/b"'; exit 2; }
-	$(WITH_ENV) python -m elhs_lab.analyze_cli $(BAGS)
+	$(WITH_ENV) python -m elhs_lab.analysis.cli $(BAGS)
 
 identify: $(SETUP_STAMP)
 	@test -n "$(BAGS)" || { echo 'make identify: give the bags, e.g. make identify BAGS="runs/a"'; exit 2; }
-	$(WITH_ENV) python -m elhs_lab.identify $(BAGS) $(if $(PARAMS),--params $(PARAMS))
+	$(WITH_ENV) python -m elhs_lab.identification.fit $(BAGS) $(if $(PARAMS),--params $(PARAMS))
 
 lock:
 	scripts/update_lock.sh

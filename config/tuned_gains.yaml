@@ -1,5 +1,5 @@
 # Tuned gains of the compared controllers, written by `make tune`
-# (elhs_lab/tuning.py: Latin hypercube over documented bounds, then Nelder-Mead,
+# (elhs_lab.comparison.tuning: Latin hypercube over documented bounds, then Nelder-Mead,
 # the same budget for every controller, noise seed 2; convergence in
 # results/tuning.json).
 budget: 320

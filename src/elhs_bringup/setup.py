@@ -23,10 +23,7 @@ setup(
         "console_scripts": [
             "recorder = elhs_bringup.recorder:main",
             "run = elhs_bringup.run:main",
-            "recover_bag = elhs_lab.bag:recover_main",
-            "summarize = elhs_lab.summary:main",
             "play = elhs_bringup.play:main",
-            "analyze = elhs_lab.analyze_cli:main",
             "critical_path_sim = elhs_bringup.critical_path:main_sim",
             "critical_path_can = elhs_bringup.critical_path:main_can",
             "lifecycle = elhs_bringup.lifecycle:main",

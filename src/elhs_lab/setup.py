@@ -30,10 +30,10 @@ setup(
     entry_points={
         "console_scripts": [
             "elhs-sim = elhs_lab.cli:main",
-            "elhs-bag = elhs_lab.bag:main",
-            "elhs-summary = elhs_lab.summary:main",
-            "elhs-analyze = elhs_lab.analyze_cli:main",
-            "elhs-identify = elhs_lab.identify:main",
+            "elhs-bag = elhs_lab.bags.bag:main",
+            "elhs-summary = elhs_lab.analysis.summary:main",
+            "elhs-analyze = elhs_lab.analysis.cli:main",
+            "elhs-identify = elhs_lab.identification.fit:main",
         ],
     },
 )

@@ -66,9 +66,9 @@ def bags(tmp_path_factory: pytest.TempPathFactory) -> Bags:
 
 
 def analyze(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
-    """``python -m elhs_lab.analyze_cli ARGS`` (the ``elhs-analyze`` command)."""
+    """``python -m elhs_lab.analysis.cli ARGS`` (the ``elhs-analyze`` command)."""
     return subprocess.run(
-        [sys.executable, "-m", "elhs_lab.analyze_cli", *args],
+        [sys.executable, "-m", "elhs_lab.analysis.cli", *args],
         env=env,
         capture_output=True,
         text=True,

@@ -28,9 +28,9 @@ from mcap.reader import make_reader
 from mcap.writer import Writer
 
 from elhs_core.runner import run_closed_loop
-from elhs_lab.analyze import analyze_run, load_run
-from elhs_lab.bag import BagDecoder, read_records
-from elhs_lab.bagtable import _flatten, read_bag
+from elhs_lab.analysis.analyze import analyze_run, load_run
+from elhs_lab.bags.bag import BagDecoder, read_records
+from elhs_lab.bags.table import _flatten, read_bag
 
 
 @pytest.fixture(scope="module")
@@ -67,7 +67,7 @@ def test_report_of_two_runs(report: tuple[Path, str]) -> None:
 def test_best_value_of_each_row_is_marked(bags: Bags, tmp_path: Path) -> None:
     # the same run twice under two names: every row is a tie, both marked; a worse copy
     # (another trajectory group would not compare) is not
-    from elhs_lab.analyze import table
+    from elhs_lab.analysis.analyze import table
 
     a, b = load_run(bags.gismc), load_run(bags.gismc)
     for r in (a, b):
@@ -112,7 +112,7 @@ def test_bulk_read_equals_the_decoder(bags: Bags) -> None:
 
 
 def test_verify_is_bit_exact(bags: Bags, tmp_path: Path) -> None:
-    from elhs_lab.rerun import verify
+    from elhs_lab.analysis.rerun import verify
 
     proc = analyze("verify", str(bags.pid), "--json", str(tmp_path / "v.json"))
     assert proc.returncode == 0 and "bit-identical" in proc.stdout, proc.stdout + proc.stderr
@@ -193,7 +193,7 @@ def test_unusable_bags_give_one_line_and_exit_2(
         string = b"\x00\x01\x00\x00" + b"\x03\x00\x00\x00hi\x00"
         _write_mcap(bag / "x_0.mcap", {"/chatter": ("std_msgs/msg/String", "string data",
                                                     [string] * 3)})  # fmt: skip
-    from elhs_lab.analyze import main
+    from elhs_lab.analysis.analyze import main
 
     assert main([str(bag), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
@@ -206,7 +206,7 @@ def test_bench_bag_without_truth_with_bridge_status(bags: Bags, tmp_path: Path) 
     bag = tmp_path / "bridge"
     bag.mkdir()
     topics: dict[str, tuple[str, str, list[bytes]]] = {}
-    from elhs_lab.bag import read_metadata_records
+    from elhs_lab.bags.bag import read_metadata_records
 
     for topic, type_name, _, data, schema in read_records(bags.pid):
         if topic in ("/elhs/truth", "/clock"):

@@ -16,7 +16,7 @@ import pytest
 from conftest import Bags, ros_env
 from domains import PURPOSE_PLAY
 
-from elhs_lab.bagtable import read_raw
+from elhs_lab.bags.table import read_raw
 
 pytestmark = pytest.mark.realtime  # timing is part of what is tested: run alone
 

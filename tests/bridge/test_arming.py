@@ -1,5 +1,5 @@
 """The bridge's pre-arm checks: each failed check refuses the arm with its typed reason
-and its value (issue 17, part 6). Logic only: every time is given."""
+and its value (docs/bridge.md). Logic only: every time is given."""
 
 from __future__ import annotations
 

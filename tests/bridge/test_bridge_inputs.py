@@ -1,4 +1,4 @@
-"""The bridge's sensor inputs as guarded as the topics (issue 18, parts 1 to 3): the
+"""The bridge's sensor inputs as guarded as the topics (docs/safety.md): the
 sequence window on SampleSeq, replays, a DAQ restart, the plausibility rules, and the
 watchdogs on the frames' arrival time. Logic only: every time is given, nothing waits."""
 

@@ -1,4 +1,4 @@
-"""The bridge's safe stops (issue 18 part 4, IEC 60204-1 categories). A fault of the
+"""The bridge's safe stops (docs/safety.md, IEC 60204-1 categories). A fault of the
 commands with a trusted position is a category 2 stop: the bridge answers every
 sample with the valve side's position hold (Enable 1, hydraulics on), without the
 controller, until the operator acts; without a trusted position it is category 0

@@ -1,4 +1,4 @@
-"""Bumpless start (issue 17 part 7): the reference starts at the measured position and
+"""Bumpless start (docs/bridge.md): the reference starts at the measured position and
 joins the trajectory within the bounds of trajectory.start_*; offline, in the core the
 simulator's nodes and the rig's controller use alike."""
 

@@ -1,4 +1,4 @@
-"""The valve's null region, the DAC and the I/O latency of the plant (issue 9, section 4)."""
+"""The valve's null region, the DAC and the I/O latency of the plant (docs/comparison.md)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Measurement plausibility (StateChecker), issue 7 section 3: non-finite, range, rate."""
+"""Measurement plausibility (StateChecker), docs/safety.md: non-finite, range, rate."""
 
 from __future__ import annotations
 
@@ -30,7 +30,7 @@ class Limits:
     pressure_max_pa: float = 25e6
     velocity_max_m_s: float = 1.0  # 1 mm per sample at 1 kHz
     glitch_tolerance_m: float = 0.5e-3
-    # the bounds of issue 18 off unless a test sets them (Limits(...) below)
+    # the bounds of docs/safety.md off unless a test sets them (Limits(...) below)
     acceleration_max_m_s2: float = 1e12
     supply_margin_pa: float = 1.5e6
     pressure_rate_max_pa_s: float = 1e15

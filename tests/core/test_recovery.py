@@ -1,4 +1,4 @@
-"""gismc_ppc recovers when the error leaves the funnel (issue 9, section 2).
+"""gismc_ppc recovers when the error leaves the funnel (docs/comparison.md).
 
 Raw reference steps of 2, 5 and 10 mm at t = 0 (a re-arm away from the reference)
 and at t = 5 s (the funnel has narrowed to rho_inf = 1.5 mm), and a load impulse, on
@@ -18,7 +18,7 @@ import pytest
 from elhs_core.controllers.base import FLAG_PPF_RESTART
 from elhs_core.params import from_mapping
 from elhs_core.runner import run_closed_loop
-from elhs_lab.experiments import load_tuned_gains
+from elhs_lab.comparison.experiments import load_tuned_gains
 
 LEVEL_M = 0.005  # the rod starts here, mid-stroke
 AFTER_S = 1.5  # simulated time after each event
@@ -129,7 +129,7 @@ def test_load_impulse_recovers_inside_the_funnel(gains: dict[str, dict[str, Any]
     _check_recovered(ours, theirs, quiet, 5.0, 0.1 * peak)
 
 
-# gismc_ppc's gains of the tuning that issue 9 reviewed (config/tuned_gains.yaml then)
+# gismc_ppc's gains of the tuning an outside review re-ran (config/tuned_gains.yaml then)
 ISSUE_9_GAINS = {
     "controller.gismc_ppc.kappa0": 9.9965,
     "controller.gismc_ppc.kappa1": 0.68236,
@@ -139,7 +139,7 @@ ISSUE_9_GAINS = {
 
 
 def test_the_restart_removes_the_limit_cycle_issue_9_found() -> None:
-    """The defect of issue 9 section 2 with the gains it was found with: without the
+    """The defect the review found (docs/comparison.md), with its gains: without the
     restart a raw 2 mm step at 5 s locks the law into a limit cycle; with it, it recovers."""
     restart_off = {"gismc_ppc": {**ISSUE_9_GAINS, "controller.gismc_ppc.funnel_restart": False}}
     stuck = _step("gismc_ppc", restart_off, 2e-3, 5.0)

@@ -1,4 +1,4 @@
-"""The valve side's safe stop (issue 18 part 4, IEC 60204-1 stop categories): a
+"""The valve side's safe stop (docs/safety.md, IEC 60204-1 stop categories): a
 category 2 stop holds the rod where it was on the trusted position; without a trusted
 position it is category 0, the valve at null. Offline, on the bench preset's plant."""
 

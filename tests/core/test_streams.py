@@ -1,4 +1,4 @@
-"""Sequence windows (SeqGuard) and the state/estimate join (SampleJoin), issue 7."""
+"""Sequence windows (SeqGuard) and the state/estimate join (SampleJoin), docs/safety.md."""
 
 from __future__ import annotations
 
@@ -33,7 +33,7 @@ def test_guard_basic_rules() -> None:
 
 
 def test_guard_huge_seq_is_single_jump() -> None:
-    """Issue 7: one state with seq + 1e6 is one JUMP; the real stream goes on."""
+    """docs/safety.md: one state with seq + 1e6 is one JUMP; the real stream goes on."""
     g = SeqGuard(window=5, resync_samples=3)
     assert run(g, [0, 1, 2]) == [ACC, ACC, ACC]
     assert g.check(2 + 10**6) is JMP

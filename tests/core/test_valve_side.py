@@ -1,4 +1,4 @@
-"""The valve side's command rules (issue 7): holding, refusing, timeout, invalid, fuzzing."""
+"""The valve side's command rules (docs/safety.md): holding, refusing, timeout, invalid, fuzzing."""
 
 from __future__ import annotations
 
@@ -181,7 +181,7 @@ def test_valid_command_after_invalid_recovers() -> None:
 
 
 def test_lockout_attack_future_seq() -> None:
-    """Issue 7: a command with state_seq = k + 1e6 is refused, real commands go on."""
+    """docs/safety.md: a command with state_seq = k + 1e6 is refused, real commands go on."""
     v = make(100)
     assert v.offer(1.0, 100, 0.0)
     assert not v.offer(10.0, 100 + 10**6, 0.0)

@@ -10,9 +10,9 @@ from pathlib import Path
 import pytest
 
 from elhs_core.params import preset
-from elhs_lab.identify import Identification, identify
-from elhs_lab.identify_data import IdData, check, load_bag
-from elhs_lab.identify_synth import CHANGED_PLANT, excitation_params, write_sim_bag
+from elhs_lab.identification.data import IdData, check, load_bag
+from elhs_lab.identification.fit import Identification, identify
+from elhs_lab.identification.synth import CHANGED_PLANT, excitation_params, write_sim_bag
 
 DURATION_S = 20.0
 

@@ -12,16 +12,16 @@ import yaml
 from elhs_core.paramfile import load_params_file
 from elhs_core.params import from_mapping, preset
 from elhs_core.runner import run_closed_loop
-from elhs_lab.identify import write_outputs
-from elhs_lab.identify_bench import truth
-from elhs_lab.identify_data import load_bag
-from elhs_lab.identify_model import (
+from elhs_lab.identification.data import load_bag
+from elhs_lab.identification.fit import write_outputs
+from elhs_lab.identification.model import (
     DEFAULT_FIT,
     fit_percent,
     segments,
     simulate,
     simulation_params,
 )
+from elhs_lab.perf.identification import truth
 
 if TYPE_CHECKING:
     from conftest import Fitted

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from elhs_core.params import from_mapping
-from elhs_lab.identify_data import RefusedDataError, check, from_arrays
-from elhs_lab.identify_synth import write_sim_bag
+from elhs_lab.identification.data import RefusedDataError, check, from_arrays
+from elhs_lab.identification.synth import write_sim_bag
 
 if TYPE_CHECKING:
     from conftest import Fitted
@@ -62,7 +62,7 @@ def test_bad_data_is_refused(noisy: Fitted, change: str, words: str) -> None:
 
 def _identify(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "elhs_lab.identify", *args],
+        [sys.executable, "-m", "elhs_lab.identification.fit", *args],
         capture_output=True,
         text=True,
         timeout=120,

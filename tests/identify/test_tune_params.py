@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from elhs_core.params import from_mapping
-from elhs_lab.tuning import plants, rig_entries
+from elhs_lab.comparison.tuning import plants, rig_entries
 
 
 def test_default_plants_are_the_bench_and_its_fixed_margin() -> None:

@@ -1,12 +1,12 @@
 """A bag in the recorder's layout, written without ROS from an offline closed loop
-(:mod:`elhs_lab.simbag`), for tests that must not start ROS processes."""
+(:mod:`elhs_lab.bags.simbag`), for tests that must not start ROS processes."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 from elhs_core.params import from_mapping
-from elhs_lab.simbag import write_offline_bag
+from elhs_lab.bags.simbag import write_offline_bag
 
 
 def write_bag(bag_dir: Path, controller: str = "pid", duration_s: float = 0.5) -> Path:

@@ -156,7 +156,7 @@ def test_lab_analyzes_a_bag_without_ros(core_only: CoreOnly, tmp_path: Path) -> 
     from synth_bag import write_bag
 
     venv = core_only.venv
-    if venv.run("-c", "import elhs_lab.analyze", cwd=tmp_path).returncode != 0:
+    if venv.run("-c", "import elhs_lab.analysis.analyze", cwd=tmp_path).returncode != 0:
         venv.pip_install(
             core_only.sources["elhs_core"], core_only.sources["elhs_lab"], cwd=tmp_path
         )

@@ -1,5 +1,5 @@
 """Child process of test_can_campaign: a fault campaign on the CAN bus of a lockstep
-run over the emulator (issue 18 part 6), from a node on that bus.
+run over the emulator (docs/safety.md), from a node on that bus.
 
     python can_campaign_child.py OUT_DIR
 

@@ -37,7 +37,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from elhs_core.realtime import realtime_priority
-from elhs_lab.stalls import read_steal_s
+from elhs_lab.analysis.stalls import read_steal_s
 from elhs_msgs.msg import (
     ControllerStatus,
     CylinderState,
@@ -340,7 +340,7 @@ def set_params(node: Node) -> dict[str, Any]:
     return out
 
 
-# -- issue 7 attacks (test_attacks.py) -------------------------------------------------
+# -- the topic attacks of docs/safety.md (test_attacks.py) ------------------------------------
 
 
 def _diag_values(store: dict[str, Any]) -> Any:
@@ -636,7 +636,7 @@ def safe_command(node: Node) -> dict[str, Any]:
 
 SCENARIOS: dict[str, tuple[Any, str, str]] = {
     # scenario: (function, node name, namespace): the peer takes the name of the source
-    # it plays, so that the nodes trust it (issue 7: only the named source is used)
+    # it plays, so that the nodes trust it (docs/safety.md: only the named source is used)
     "stale_state": (stale_state, "plant_sim", NAMESPACE),
     "plant_commands": (plant_commands, "controller", NAMESPACE),
     "plant_timeout": (plant_timeout, "controller", NAMESPACE),

@@ -133,7 +133,7 @@ def decode_bag(run_dir: Path) -> dict[str, list[Any]]:
     """Topic -> decoded messages (elhs_msgs types), in file order."""
     from rclpy.serialization import deserialize_message
 
-    from elhs_lab.bag import read_messages
+    from elhs_lab.bags.bag import read_messages
     from elhs_msgs import msg as m
 
     types = {

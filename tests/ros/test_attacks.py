@@ -1,4 +1,5 @@
-"""Issue 7's attacks, each from a separate rclpy process against real node processes.
+"""The topic attacks of docs/safety.md, each from a separate rclpy process against real
+node processes.
 
 Real DDS (own domain, LOCALHOST discovery), nodes started as the suite starts them;
 ``fake_peer.py`` plays the attacker, or the named source the nodes trust when a test
@@ -147,7 +148,7 @@ def test_impostor_on_command_never_drives_the_valve_and_the_run_fails(
     lag = params.plant.io_latency_samples
     late = [(m.seq, truth[m.seq]) for m in during[lag:] if not abs(truth[m.seq]) <= hold_max]
     assert not late, late[:20]
-    # and the rod stayed where it was when the stop began (issue 18: it drifted into
+    # and the rod stayed where it was when the stop began (docs/safety.md: it drifted into
     # the lower end stop at 0 V), the true position, every sample of the window
     where = {m.seq: m.position_m for m in msgs["/elhs/truth"]}
     moved = max(abs(where[m.seq] - where[refused_from]) for m in during)

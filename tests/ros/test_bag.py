@@ -5,7 +5,7 @@
   alone, with mcap_ros2's decoder), the run's parameters, git revision and preset are
   MCAP metadata, and the counts match what the publishers sent.
 * A file cut short (no summary, no footer, no metadata.yaml) is recovered into a
-  complete bag by ``python -m elhs_lab.bag recover``.
+  complete bag by ``python -m elhs_lab.bags.bag recover``.
 * ``kill -9`` of the recorder mid-run loses at most the last 0.5 s.
 """
 
@@ -112,7 +112,7 @@ def test_recover_a_bag_cut_short(run: tuple[Path, dict[str, Any]], tmp_path: Pat
     data = src.read_bytes()
     (broken / "broken_0.mcap").write_bytes(data[: int(len(data) * 0.6)])  # no footer
     proc = subprocess.run(
-        [sys.executable, "-m", "elhs_lab.bag", "recover", str(broken)],
+        [sys.executable, "-m", "elhs_lab.bags.bag", "recover", str(broken)],
         capture_output=True,
         text=True,
         timeout=120,
@@ -135,7 +135,7 @@ def test_kill_9_recorder_loses_at_most_half_a_second(
     assert not (run_dir / "metadata.yaml").exists()  # the writer died
     shutil.copytree(run_dir, tmp_path / "copy")
     code = subprocess.run(
-        [sys.executable, "-m", "elhs_lab.bag", "recover", str(run_dir)], timeout=120
+        [sys.executable, "-m", "elhs_lab.bags.bag", "recover", str(run_dir)], timeout=120
     ).returncode
     assert code == 0
     with Rosbag2Reader(run_dir) as reader:

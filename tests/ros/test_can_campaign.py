@@ -1,4 +1,4 @@
-"""A fault campaign on the CAN bus (issue 18 part 6): a node on the loopback bus of a
+"""A fault campaign on the CAN bus (docs/safety.md): a node on the loopback bus of a
 lockstep run over the emulator injects what an attacker on a CAN bus can, and the
 bridge refuses or flags each, and the valve never gets a command computed from it.
 

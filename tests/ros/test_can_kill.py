@@ -1,4 +1,4 @@
-"""kill -9 on the bus, in real time (issue 18 part 6): the bridge's process or the
+"""kill -9 on the bus, in real time (docs/safety.md): the bridge's process or the
 emulator is killed while armed, and a node on the bus times what follows.
 
 * The bridge dies: the emulated DAQ's own output watchdog (``bridge.output_watchdog_ms``,
@@ -10,7 +10,7 @@ emulator is killed while armed, and a node on the bus times what follows.
 
 The run's watchdogs are 50 ms, not the 5 ms default: over CAN on this 2-core machine
 the critical path takes a whole core and the default latches on its own within
-seconds (issue 17 part 8); the deadlines are asserted against the configured times.
+seconds (docs/bridge.md); the deadlines are asserted against the configured times.
 
 Expected to fail here (xfail, not strict) until the CAN critical path is lighter: with
 the critical path at a whole core, the emulator, the recorder and the relay beside it,
@@ -39,7 +39,7 @@ def _before(r: dict, t: float) -> list:
 
 @pytest.mark.realtime
 @pytest.mark.xfail(
-    reason="over CAN the machine is overloaded (issue 17 part 8): watchdogs latch before "
+    reason="over CAN the machine is overloaded (docs/bridge.md): watchdogs latch before "
     "the kill and the bridge's poll starves",
     strict=False,
 )

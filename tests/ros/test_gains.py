@@ -16,7 +16,7 @@ import yaml
 from elhs_bringup.run import build_params, make_parser
 from elhs_core.errors import ParameterError
 from elhs_core.params import flatten, from_mapping, to_mapping
-from elhs_lab.experiments import (
+from elhs_lab.comparison.experiments import (
     TUNED_GAINS_FILE,
     GainSet,
     choose_gain_set,

@@ -62,7 +62,7 @@ def test_every_program_of_every_layout_is_installed() -> None:
                     seen.add(program.name)
                     exe = Path(get_package_prefix(program.package)) / "lib" / program.package
                     assert (exe / program.executable).is_file(), program
-                    assert importlib.util.find_spec(program.module) is not None, program
+                    assert importlib.util.find_spec(program.module.split()[0]) is not None, program
                 assert set(layout.node_names()) >= {"recorder", "edo", "controller"}
                 assert layout.plant_node in layout.node_names()
     assert seen == set(PROGRAMS)

@@ -26,7 +26,7 @@ from elhs_bringup.run import make_parser
 from elhs_core.paramfile import load_params_file
 from elhs_core.params import CONTROLLER_NAMES, default_controller, flatten, from_mapping, to_mapping
 from elhs_core.runner import run_closed_loop
-from elhs_lab.experiments import TUNED_GAINS_FILE, load_tuned_gains
+from elhs_lab.comparison.experiments import TUNED_GAINS_FILE, load_tuned_gains
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -80,7 +80,7 @@ def test_lockstep_matches_offline_core(
 
 
 def _streams(run_dir: Path) -> dict[str, list[bytes]]:
-    from elhs_lab.summary import BagSeries
+    from elhs_lab.analysis.summary import BagSeries
 
     raw = BagSeries(run_dir).raw
     return {t: raw[t] for t in ("/elhs/state", "/elhs/command", "/elhs/truth", "/clock")}

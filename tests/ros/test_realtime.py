@@ -27,7 +27,7 @@ from elhs_bringup.run import (
     resolve_rt_priority,
 )
 from elhs_core.errors import ParameterError
-from elhs_lab.stalls import StallCause
+from elhs_lab.analysis.stalls import StallCause
 
 # (--compose, the stats file of the plant: which process it ran in)
 LAYOUTS = [

@@ -18,7 +18,7 @@ import yaml
 from suite_util import decode_bag, kill_group, one_line_error, run_suite, start_emulator
 
 from elhs_bringup.run import free_port
-from elhs_lab.bag import read_metadata_records
+from elhs_lab.bags.bag import read_metadata_records
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "config" / "rigs" / "example.yaml"

@@ -7,7 +7,7 @@ file (other keys are kept). In one run:
    MODE=realtime`` uses (``--clean-runs``, default 10, such runs in all:
    ``realtime_30s_runs_clean`` of ``realtime_30s_runs`` exited 0,
    ``realtime_30s_stalls`` and ``realtime_30s_longest_stall_ms`` of the loop with
-   ``realtime_30s_stall_causes`` (:mod:`elhs_lab.stalls`),
+   ``realtime_30s_stall_causes`` (:mod:`elhs_lab.analysis.stalls`),
    ``realtime_30s_host_steal_s``; the keys below are the first run's): the critical
    path (plant, EDO, controller) composed in one process with direct hand-over
    (``--compose all``), the recorder in another; the critical process at SCHED_FIFO
@@ -19,7 +19,7 @@ file (other keys are kept). In one run:
    ``cpu_percent_per_process``, ``cpu_percent_total``.
    ``layouts``: 10 s of each process layout (``none``: a process per node;
    ``control``: EDO + controller in one; ``all``) with the same priority: the same
-   keys, and ``trace`` (:func:`elhs_lab.latency.trace_breakdown`, in each run's
+   keys, and ``trace`` (:func:`elhs_lab.analysis.latency.trace_breakdown`, in each run's
    summary: where the time from a state to its command goes, and which segment made
    each late command late); the default layout's entry is the 10 s run of step 2.
 2. The same 10 s run in real time and in lockstep: ``rmse_realtime_mm``,
@@ -40,7 +40,7 @@ file (other keys are kept). In one run:
 
 ``--variants`` adds 10 s real-time runs without real-time priority under
 ``suite_variants``. ``--markdown
-PATH`` renders the merged JSON file as Markdown (:mod:`elhs_lab.benchreport`; ``make
+PATH`` renders the merged JSON file as Markdown (:mod:`elhs_lab.perf.page`; ``make
 bench`` writes docs/benchmarks-results.md).
 """
 
@@ -62,9 +62,9 @@ from elhs_bringup.layout import COMPOSE
 from elhs_bringup.run import make_parser, run, workspace_root
 from elhs_core.metrics import percentile
 from elhs_core.node_params import BridgeParams
-from elhs_lab import benchreport
+from elhs_lab.bags.runstats import node_stats, read_stats
+from elhs_lab.perf import page as benchreport
 from elhs_lab.revision import git_revision
-from elhs_lab.runstats import node_stats, read_stats
 
 __all__ = ["bench_pingpong", "bench_suite", "main"]
 
@@ -363,9 +363,9 @@ def bench_pingpong(duration: float, rt: int) -> dict[str, Any]:
 
 
 def bench_rt_throttling(priority: int, seconds: float = 3.0) -> dict[str, Any]:
-    """:mod:`elhs_lab.rt_throttling` in a process of its own: what a SCHED_FIFO thread
+    """:mod:`elhs_lab.analysis.rt_throttling` in a process of its own: what a SCHED_FIFO thread
     that takes a whole CPU loses to the kernel's real-time budget."""
-    cmd = [sys.executable, "-m", "elhs_lab.rt_throttling", "--seconds", f"{seconds:g}"]
+    cmd = [sys.executable, "-m", "elhs_lab.analysis.rt_throttling", "--seconds", f"{seconds:g}"]
     cmd += ["--priority", str(max(1, priority))]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=seconds + 30)
     if done.returncode != 0:

@@ -1,6 +1,6 @@
 """Benchmark of the offline tools on recorded bags (part of ``make bench``).
 
-* ``analyze_60s_run_s``: wall time of ``python -m elhs_lab.analyze BAG`` (interpreter
+* ``analyze_60s_run_s``: wall time of ``python -m elhs_lab.analysis.analyze BAG`` (interpreter
   start, reading, metrics, figures and the HTML report) on a 60 s lockstep run at
   1 kHz with every topic (state, truth, command, estimate, status, /clock,
   /diagnostics: about 360 000 messages); ``analyze_60s_run_in_process_s`` is the
@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from elhs_lab.bagtable import read_raw
+from elhs_lab.bags.table import read_raw
 
 __all__ = ["bench_analysis", "bench_play"]
 
@@ -33,7 +33,7 @@ def bench_analyze(bag: Path) -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
         proc = subprocess.run(
-            [sys.executable, "-m", "elhs_lab.analyze", str(bag), "--out", tmp],
+            [sys.executable, "-m", "elhs_lab.analysis.analyze", str(bag), "--out", tmp],
             capture_output=True,
             text=True,
             timeout=600,

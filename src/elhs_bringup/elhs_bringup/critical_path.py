@@ -20,7 +20,7 @@ from elhs_controller.controller_node import ControllerNode
 from elhs_controller.edo_node import EdoNode
 from elhs_ros.node import ElhsNode, spin_nodes
 
-__all__ = ["bridge_nodes", "main_can", "main_sim", "sim_nodes"]
+__all__ = ["PLANTS", "bridge_nodes", "main_can", "main_sim", "sim_nodes"]
 
 
 def _control() -> tuple[EdoNode, ControllerNode]:
@@ -60,3 +60,17 @@ def main_sim(args: list[str] | None = None) -> int:
 
 def main_can(args: list[str] | None = None) -> int:
     return spin_nodes(bridge_nodes, args, composed=True)
+
+
+PLANTS = {"sim": main_sim, "can": main_can}
+
+
+if __name__ == "__main__":  # python -m elhs_bringup.critical_path sim|can [--ros-args ...]
+    import sys
+
+    if len(sys.argv) < 2 or sys.argv[1] not in PLANTS:
+        print("usage: python -m elhs_bringup.critical_path sim|can [--ros-args ...]",
+              file=sys.stderr)  # fmt: skip
+        sys.exit(2)
+    plant = sys.argv.pop(1)
+    sys.exit(PLANTS[plant]())

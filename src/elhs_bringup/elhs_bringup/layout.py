@@ -59,8 +59,8 @@ LIFECYCLE_NODES = ("daq_bridge",)
 
 @dataclass(frozen=True)
 class Program:
-    """One executable: ``ros2 run <package> <executable>`` (or ``python -m <module>``)
-    and the nodes it holds."""
+    """One executable: ``ros2 run <package> <executable>`` (or ``python -m <module>``,
+    where ``module`` may carry the module's own first arguments) and the nodes it holds."""
 
     name: str
     package: str
@@ -100,14 +100,14 @@ PROGRAMS: dict[str, Program] = {
             "critical_path_sim",
             "elhs_bringup",
             "critical_path_sim",
-            "elhs_bringup.critical_sim",
+            "elhs_bringup.critical_path sim",
             ("plant_sim", "edo", "controller"),
         ),
         Program(
             "critical_path_can",
             "elhs_bringup",
             "critical_path_can",
-            "elhs_bringup.critical_can",
+            "elhs_bringup.critical_path can",
             ("daq_bridge", "edo", "controller"),
         ),
         Program(

@@ -31,7 +31,7 @@ import numpy as np
 import yaml
 
 from elhs_core.realtime import tight_timer_slack
-from elhs_lab.bagtable import BagError, RawTopic, read_raw
+from elhs_lab.bags.table import BagError, RawTopic, read_raw
 
 __all__ = ["main", "qos_from_metadata"]
 

@@ -54,7 +54,7 @@ CATEGORIES: tuple[tuple[str, tuple[str, ...]], ...] = (
     ),
     ("the algorithms (elhs_core: plant, EDO, controller)", ("elhs_core/",)),
     ("message conversion (elhs_ros.convert)", ("elhs_ros/convert.py",)),
-    ("bag writing (mcap, elhs_lab.bag)", ("mcap/", "elhs_lab/bag.py", "recorder.py")),
+    ("bag writing (mcap, elhs_lab.bags.bag)", ("mcap/", "elhs_lab/bags/bag.py", "recorder.py")),
     ("CAN frames (python-can, cantools, the bridge)", ("can/", "cantools/", "elhs_daq_bridge/")),
     ("node logic (elhs_ros, nodes)", ("elhs_",)),
 )  # fmt: skip

@@ -31,12 +31,12 @@ import yaml
 
 from elhs_core.node_params import RecorderParams
 from elhs_core.params import SuiteParams, to_mapping
-from elhs_lab.bag import BagWriter, TopicInfo, qos_dicts
+from elhs_lab.bags.bag import BagWriter, TopicInfo, qos_dicts
 from elhs_lab.revision import git_revision
 from elhs_ros import topics
 from elhs_ros.node import ElhsNode, spin_nodes
 
-__all__ = ["RecorderNode", "main", "run_folder_name"]
+__all__ = ["RecorderNode", "main", "params_yaml", "run_folder_name"]
 
 STATIC_TOPICS = (
     (topics.STATE, "elhs_msgs/msg/CylinderState", True),

@@ -39,7 +39,7 @@ Exit status (the reason is printed in one line, ``run: FAILED (<status>): ...``)
 
 When several hold, the highest number wins; all reasons are printed. A stall of the
 real-time loop longer than the command timeout is status 4 when the suite caused it
-(its loop thread ran, slept or waited for the CPU: :mod:`elhs_lab.stalls`), and a note,
+(its loop thread ran, slept or waited for the CPU: :mod:`elhs_lab.analysis.stalls`), and a note,
 not a failure, when the host did (steal time: the hypervisor did not run the PC); the
 simulated cylinder pauses over either.
 """
@@ -83,16 +83,16 @@ from elhs_core.params import (
 from elhs_core.rig import Rig, load_rig, rig_params
 from elhs_core.trajectories import TRAJECTORY_NAMES
 from elhs_daq_bridge.arming import PRE_ARM_PREFIX, Refusal
-from elhs_lab.experiments import (
+from elhs_lab.analysis.stalls import HostSampler, StallCause, host_report, stalls_of
+from elhs_lab.comparison.experiments import (
     TUNED_GAINS_FILE,
     GainSet,
     choose_gain_set,
     gain_values,
 )
 from elhs_lab.revision import git_revision
-from elhs_lab.stalls import HostSampler, StallCause, host_report, stalls_of
 
-__all__ = ["Suite", "free_port", "main", "workspace_root"]
+__all__ = ["Suite", "free_port", "main", "make_parser", "run", "workspace_root"]
 
 NAMESPACE = "/elhs"
 
@@ -108,7 +108,8 @@ def workspace_root() -> Path:
 
 
 def executable(package: str, name: str, module: str) -> list[str]:
-    """``lib/<package>/<name>`` as ``ros2 run`` finds it; else ``python -m module``."""
+    """``lib/<package>/<name>`` as ``ros2 run`` finds it; else ``python -m module``
+    (``module``: the module's name, then any arguments of its own)."""
     try:
         from ament_index_python.packages import get_package_prefix
 
@@ -117,7 +118,7 @@ def executable(package: str, name: str, module: str) -> list[str]:
             return [str(path)]
     except Exception:
         pass
-    return [sys.executable, "-m", module]
+    return [sys.executable, "-m", *module.split()]
 
 
 DEFAULT_RT_PRIORITY = 20
@@ -369,7 +370,7 @@ class Suite:
         self._cpu0: dict[str, float] = {}
         self._cpu1: dict[str, float] = {}
         # real time: the host's steal and the loop thread's scheduling, sampled apart
-        # from the loop (elhs_lab.stalls names each stall's cause from them)
+        # from the loop (elhs_lab.analysis.stalls names each stall's cause from them)
         self.host = HostSampler() if mode == "realtime" else None
 
     # -- processes ----------------------------------------------------------------------
@@ -788,7 +789,7 @@ def _ros_value(value: Any) -> str:
 
 
 def resolve_gain_set(args: argparse.Namespace) -> GainSet | None:
-    """The gain set of this run (:func:`elhs_lab.experiments.choose_gain_set`)."""
+    """The gain set of this run (:func:`elhs_lab.comparison.experiments.choose_gain_set`)."""
     return choose_gain_set(args.gains, args.preset, bool(args.params))
 
 
@@ -1012,7 +1013,7 @@ def check_rig_bus(rig: Rig) -> None:
 
 
 def run(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
-    from elhs_lab.summary import format_summary, summarize
+    from elhs_lab.analysis.summary import format_summary, summarize
 
     if args.mode is None:
         args.mode = "realtime" if args.plant == "rig" else "lockstep"

@@ -21,7 +21,7 @@ elhs_bringup.run``): ``config/<preset>.yaml`` (core sections) and ``config/nodes
 (node sections), namespace ``/elhs``, the gains of ``make run`` (``gains:=``).
 Differences: the plant starts by itself once its endpoints are matched
 (``plant_sim.autostart``), and nothing computes the summary at the end; run
-``python -m elhs_lab.summary runs/<run>`` on the bag afterwards.
+``python -m elhs_lab.analysis.summary runs/<run>`` on the bag afterwards.
 
 For a run spread over hosts, start only some of the nodes on each host with
 ``nodes:=plant_sim`` / ``nodes:=edo,controller,recorder`` and the same
@@ -46,7 +46,7 @@ from elhs_bringup.layout import PlantKind, layout_for
 from elhs_bringup.run import emulator_argv, free_port
 from elhs_core.params import flatten, to_mapping
 from elhs_core.rig import load_rig, rig_params
-from elhs_lab.experiments import choose_gain_set, gain_values
+from elhs_lab.comparison.experiments import choose_gain_set, gain_values
 
 ALL_NODES = ("plant_sim", "daq_bridge", "edo", "controller", "recorder")
 

@@ -42,6 +42,7 @@ __all__ = [
     "SafeStopParams",
     "SuiteParams",
     "build_section",
+    "default_controller",
     "flatten",
     "from_mapping",
     "gains_text",
@@ -73,7 +74,7 @@ class LoopParams:
 
 @dataclass(frozen=True)
 class LimitsParams:
-    """What a plausible measurement is (issue 7 section 3): a sample outside these is
+    """What a plausible measurement is (docs/safety.md): a sample outside these is
     invalid and gives the safe command at once, as a flagged one does."""
 
     SECTION: ClassVar[str] = "limits"
@@ -125,7 +126,7 @@ class LimitsParams:
 
 @dataclass(frozen=True)
 class SafeStopParams:
-    """What the valve side does when the command cannot be trusted (issue 18 part 4,
+    """What the valve side does when the command cannot be trusted (docs/safety.md,
     IEC 60204-1 stop categories): while the position is trusted, a category 2 stop,
     a proportional position hold where the rod was when the stop began; without a
     trusted position, a category 0 stop, the valve at null

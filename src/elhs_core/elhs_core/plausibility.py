@@ -1,4 +1,4 @@
-"""Is a measurement plausible before it is used (issue 7, section 3).
+"""Is a measurement plausible before it is used (docs/safety.md).
 
 :class:`StateChecker` returns the invalid-field bits of one sample of the cylinder
 state: a non-finite value, a value outside its range
@@ -64,7 +64,7 @@ class LimitsLike(Protocol):
 
 
 class StateChecker:
-    """Plausibility of the cylinder state, sample by sample (issue 7, section 3).
+    """Plausibility of the cylinder state, sample by sample (docs/safety.md).
 
     Args:
         limits: :class:`elhs_core.params.LimitsParams` (or any object with its fields).

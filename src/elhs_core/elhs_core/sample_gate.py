@@ -1,6 +1,6 @@
 """Whether a consumer (the EDO, the controller) may use a received sample.
 
-One rule for every consumer of ``state`` (issue 7 sections 2-4), in this order:
+One rule for every consumer of ``state`` (docs/safety.md), in this order:
 
 1. its ``seq`` against the stream (:class:`elhs_core.streams.SeqGuard`): a
    duplicate or back-step is dropped; a jump beyond the window is dropped and

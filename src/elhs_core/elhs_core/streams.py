@@ -1,4 +1,4 @@
-"""Sequence windows and the state/estimate join (issue 7).
+"""Sequence windows and the state/estimate join (docs/safety.md).
 
 * :class:`SeqGuard` decides whether a sample's seq continues the stream: accepted,
   old (duplicate or back-step, dropped, not a fault) or a jump beyond the window (a
@@ -37,7 +37,7 @@ class SeqVerdict(enum.Enum):
 
 
 class SeqGuard:
-    """Sequence window of one stream, with resynchronisation (issue 7, section 1).
+    """Sequence window of one stream, with resynchronisation (docs/safety.md).
 
     Args:
         window: largest forward step ``seq - last`` accepted (>= 1).
@@ -120,7 +120,7 @@ class SeqGuard:
 
 class SampleJoin(Generic[S, E]):
     """The controller's join of state k and estimate k by seq (they arrive on two
-    topics in any order), with bounded memory (issue 7).
+    topics in any order), with bounded memory (docs/safety.md).
 
     A pair is returned, and forgotten, as soon as both halves of a seq are there; the
     caller then calls :meth:`done`. A half whose seq is <= the last done seq, or that

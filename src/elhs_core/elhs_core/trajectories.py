@@ -7,7 +7,7 @@ non-zero acceleration, ``eq38`` with a non-zero jerk, as their formulas do). At 
 jump (``transition_s = 0``) the value is taken from the right, i.e. ``r`` at the jump
 instant is the new level.
 
-A controller follows its trajectory through :class:`BumplessStart` (issue 17): the
+A controller follows its trajectory through :class:`BumplessStart` (docs/bridge.md): the
 reference starts at the rod's measured position and joins the trajectory by a smooth
 transition whose speed and acceleration stay within ``start_speed_max_m_s`` and
 ``start_acceleration_max_m_s2`` (10 mm in 1.1 s by default), so a run started away
@@ -600,7 +600,7 @@ _S2_MAX = 26.25 * 0.64 / math.sqrt(5.0)
 
 
 class BumplessStart:
-    """A trajectory joined from the measured position (issue 17 part 7).
+    """A trajectory joined from the measured position (docs/bridge.md).
 
     :meth:`anchor` at the first control step, with the measured position ``x0`` at
     ``t0``: the reference is the trajectory plus an offset ``d0 = x0 - r(t0)`` that

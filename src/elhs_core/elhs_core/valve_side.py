@@ -1,4 +1,4 @@
-"""The valve side's command rules (issue 7): which command the valve applies, and when
+"""The valve side's command rules (docs/safety.md): which command the valve applies, and when
 it falls back to the safe command.
 
 One module used by the plant simulator, and later by the CAN bridge and its emulator,
@@ -7,7 +7,7 @@ valve side publishes (:meth:`ValveSide.published`) and the commands it receives
 (:meth:`ValveSide.offer`), and answers, for each step from sample ``k`` to ``k + 1``,
 the voltage to apply and the flags of the next published sample (:class:`Applied`).
 
-Rules, in order (issue 7):
+Rules, in order (docs/safety.md):
 
 * a command from a publisher that is not authorised is refused and never held;
 * a command for a sample not yet published (``state_seq > k``) is refused;
@@ -20,7 +20,7 @@ Rules, in order (issue 7):
   command with ``FLAG_COMMAND_TIMEOUT``; a held voltage that is NaN/Inf or beyond the
   rated voltage gives the safe command with ``FLAG_COMMAND_INVALID``.
 
-The safe stop (issue 18 part 4, IEC 60204-1 stop categories): while the last
+The safe stop (docs/safety.md, IEC 60204-1 stop categories): while the last
 published position is trusted (:meth:`ValveSide.published` with a finite position),
 every safe step is a **category 2 stop**: ``u = hold_gain_v_m * (x_hold - x)``,
 clamped to ``hold_max_v``, ``x_hold`` the position when the stop began
@@ -93,7 +93,7 @@ COUNTER_KEYS = (
 
 
 class Applied(NamedTuple):
-    """What the valve applies for one step (issue 7)."""
+    """What the valve applies for one step (docs/safety.md)."""
 
     voltage_v: float
     """What the valve gets for the next step, V."""
@@ -104,7 +104,7 @@ class Applied(NamedTuple):
 
 
 class ValveSide:
-    """The valve side's command state machine (issue 7, section 2).
+    """The valve side's command state machine (docs/safety.md).
 
     Args:
         rated_voltage_v: rated input of the valve, V (a held voltage beyond +-this is
@@ -181,7 +181,7 @@ class ValveSide:
     def offer(
         self, voltage_v: float, state_seq: int, now_s: float, authorised: bool = True
     ) -> bool:
-        """Offer a command received at monotonic time ``now_s``, s (issue 7 rules).
+        """Offer a command received at monotonic time ``now_s``, s (docs/safety.md rules).
 
         Returns:
             True when it is now the command held.
@@ -223,7 +223,7 @@ class ValveSide:
         return self._held_seq
 
     def step(self, now_s: float) -> Applied:
-        """What the valve applies for the step from sample k to k + 1 (issue 7).
+        """What the valve applies for the step from sample k to k + 1 (docs/safety.md).
 
         A held command older than the timeout at ``now_s``, s, or one whose receipt time
         lies more than the timeout after ``now_s`` (an inconsistent clock), or a

@@ -34,7 +34,7 @@ from elhs_core.params import (
     to_mapping,
 )
 from elhs_core.trajectories import TRAJECTORY_NAMES
-from elhs_lab.experiments import TUNED_GAINS_FILE, choose_gain_set, gain_values
+from elhs_lab.comparison.experiments import TUNED_GAINS_FILE, choose_gain_set, gain_values
 
 __all__ = ["main"]
 
@@ -75,8 +75,8 @@ def _progress(fraction: float) -> None:
 
 def cmd_sim(args: argparse.Namespace) -> int:
     from elhs_core.runner import run_closed_loop
-    from elhs_lab.plot import plot_run
-    from elhs_lab.storage import save_series
+    from elhs_lab.analysis.plot import plot_run
+    from elhs_lab.bags.storage import save_series
 
     params = build_params(args)
     out = Path(args.out)
@@ -133,8 +133,8 @@ def cmd_config(args: argparse.Namespace) -> int:
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
-    from elhs_lab.parallel import engine
-    from elhs_lab.tuning import TUNABLE, rig_entries, tune_all, write_tuning
+    from elhs_lab.comparison.parallel import engine
+    from elhs_lab.comparison.tuning import TUNABLE, rig_entries, tune_all, write_tuning
 
     names = args.controllers.split(",") if args.controllers else list(TUNABLE)
     for name in names:
@@ -169,7 +169,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from elhs_lab.compare import main_compare
+    from elhs_lab.comparison.compare import main_compare
 
     main_compare(Path(args.results), Path(args.docs), Path(args.gains), workers=args.workers)
     return 0
@@ -248,8 +248,8 @@ def make_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv[:1] == ["identify"]:  # its own parser: elhs_lab.identify
-        from elhs_lab.identify import main as identify_main
+    if argv[:1] == ["identify"]:  # its own parser: elhs_lab.identification.fit
+        from elhs_lab.identification.fit import main as identify_main
 
         return identify_main(argv[1:])
     args = make_parser().parse_args(argv)

@@ -20,7 +20,7 @@ the previous sample are counted (``stale_command_steps``). A command older than
 ``STALL_MIN_S`` or more after the previous one is a stall of the loop (the host's or
 the process's): the simulated cylinder pauses with it (the schedule resumes from the
 late tick, no catch-up) and the held command does not age over the stall, which is
-recorded (``stalls`` in the stats file; ``elhs_lab.stalls`` names its cause).
+recorded (``stalls`` in the stats file; ``elhs_lab.analysis.stalls`` names its cause).
 
 The valve side's rules are :class:`elhs_core.valve_side.ValveSide`'s, the same the
 CAN bridge uses: a command that is NaN, Inf or beyond +-plant.rated_voltage_v gives
@@ -132,7 +132,7 @@ class PlantSimNode(ElhsNode):
         self.periods_us = self.samples()
         # real time: ticks STALL_MIN_S or more after the previous one (start, end, seq,
         # 1 if the late tick timed the command out, the CPU time this thread ran in
-        # between); elhs_lab.stalls names their cause
+        # between); elhs_lab.analysis.stalls names their cause
         self.stalls: list[tuple[float, float, int, int, float]] = []
         self._last_cpu = 0.0
         self._paused_s = 0.0  # real time: the stalls the simulator paused over

@@ -56,7 +56,16 @@ from elhs_ros import topics
 from elhs_ros.parameters import SuiteParameters
 from elhs_ros.sources import SourceGuard
 
-__all__ = ["ElhsNode", "Samples", "prepare_loop", "spin_nodes", "without_node_name"]
+__all__ = [
+    "ERROR",
+    "OK",
+    "WARN",
+    "ElhsNode",
+    "Samples",
+    "prepare_loop",
+    "spin_nodes",
+    "without_node_name",
+]
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
@@ -103,7 +112,7 @@ class ElhsNode(Node):
         # holds it around this node's poll
         self.critical_lock: contextlib.AbstractContextManager[Any] = contextlib.nullcontext()
         # real time: when each sample passed each point of the loop (monotonic s), in
-        # the stats file as "trace" (elhs_lab.latency reads it: where late commands wait)
+        # the stats file as "trace" (elhs_lab.analysis.latency reads it: where late commands wait)
         self.tracing = self.mode == "realtime"
         self._trace: dict[str, tuple[Samples, Samples]] = {}
         self._series: list[Samples] = []

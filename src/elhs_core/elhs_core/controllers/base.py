@@ -35,10 +35,10 @@ FLAG_PPF_BOUNDARY = 4
 FLAG_STALE_STATE = 8
 FLAG_INVALID_STATE = 16
 FLAG_SAFE_COMMAND = 32
-# The law restarted its funnel this step (issue 9 section 2); elhs_msgs/ControllerStatus
+# The law restarted its funnel this step (docs/comparison.md); elhs_msgs/ControllerStatus
 # is to carry the same bit as FLAG_PPF_RESTART=64.
 FLAG_PPF_RESTART = 64
-# The law's observer innovation says its plant model is off (issue 9 section 3):
+# The law's observer innovation says its plant model is off (docs/comparison.md):
 # elhs_msgs/ControllerStatus is to carry FLAG_MODEL_MISMATCH=128.
 FLAG_MODEL_MISMATCH = 128
 

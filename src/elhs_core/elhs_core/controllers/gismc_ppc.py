@@ -223,7 +223,7 @@ class GismcLaw:
 
     @property
     def model_mismatch(self) -> bool:
-        """The innovation check (issue 9 section 3). With a right model the one-step
+        """The innovation check (docs/comparison.md). With a right model the one-step
         prediction error y - x_pred is the sensor's noise seen through the observer,
         whose lag-1 correlation follows from the observer's gains alone
         (``innovation_correlation_white``: -0.08 at 120 rad/s, -0.45 at 1000 rad/s);
@@ -238,7 +238,7 @@ class GismcLaw:
     def _restart_if_reached(self, t_s: float, e: float, ppf: PrescribedPerformance) -> bool:
         """Restart the funnel when e / rho reaches ``restart_threshold`` of its bound.
 
-        Deviation from the paper (issue 9, section 2): eq. 22-25 assume the error
+        Deviation from the paper (docs/comparison.md): eq. 22-25 assume the error
         starts and stays inside the funnel. A raw step, a load impact, a sensor
         glitch or a re-arm away from the reference puts it outside; the guard of
         eq. 25 then pins xi at the boundary, where dz1/dxi ~ 1 / (2 margin) and the
