@@ -33,7 +33,7 @@ RUN_ARGS = $(if $(CONTROLLER),--controller $(CONTROLLER)) --trajectory $(TRAJECT
 	--plant $(PLANT) $(if $(RIG),--rig $(RIG)) $(if $(ARM),--arm $(ARM)) \
 	$(if $(PARAMS),--params $(PARAMS)) $(if $(GAINS),--gains $(GAINS))
 
-.PHONY: help setup run sim test lint bench profile tune compare analyze lock clean distclean
+.PHONY: help setup run sim test lint bench profile tune compare analyze commission lock clean distclean
 
 help:
 	@echo "make setup   create/refresh .venv and build src/ with colcon (idempotent)"
@@ -59,6 +59,8 @@ help:
 	@echo "             SCHEDULER=address for a cluster) -> config/tuned_gains.yaml, results/tuning.json"
 	@echo "make compare the comparison: every controller on the four experiments, both gain sets, the"
 	@echo "             robustness envelope -> results/, docs/results.md"
+	@echo "make commission RIG=config/rigs/<rig>.yaml  commission a rig, step by step (bus, sensors,"
+	@echo "             DAQ watchdog, estop, polarity, first motion) -> results/commission/<rig>/"
 	@echo "make lock    regenerate requirements/lock.txt from requirements/ros-jazzy.txt"
 	@echo "make clean   remove build/ install/ log/ (keeps .venv); distclean: also .venv"
 
@@ -116,6 +118,11 @@ bench: $(SETUP_STAMP)
 	@echo "==> bench: node suite in real time -> results/bench.json, docs/benchmarks-results.md"
 	$(WITH_ENV) python -m elhs_bringup.bench --out results/bench.json \
 		--markdown docs/benchmarks-results.md
+
+commission: $(SETUP_STAMP)
+	@test -n "$(RIG)" || { echo "make commission: give the rig file, RIG=config/rigs/<rig>.yaml"; exit 2; }
+	@echo "==> commission: rig $(RIG), step by step -> results/commission/"
+	$(WITH_ENV) python -m elhs_bringup.commission --rig $(RIG)
 
 profile: $(SETUP_STAMP)
 	@echo "==> profile: CPU per process, thread and code of a real-time run -> results/cpu_profile.json"

@@ -27,6 +27,7 @@ setup(
             "critical_path_sim = elhs_bringup.critical_path:main_sim",
             "critical_path_can = elhs_bringup.critical_path:main_can",
             "lifecycle = elhs_bringup.lifecycle:main",
+            "commission = elhs_bringup.commission:main",
         ],
     },
 )

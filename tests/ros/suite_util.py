@@ -156,16 +156,20 @@ def decode_bag(run_dir: Path) -> dict[str, list[Any]]:
 
 
 def start_emulator(
-    env: dict[str, str], ready: Path, daq_port: int, bridge_port: int
+    env: dict[str, str],
+    ready: Path,
+    daq_port: int,
+    bridge_port: int,
+    extra: Sequence[str] = (),
 ) -> subprocess.Popen[str]:
     """The bench emulator in real time on the loopback UDP bus (``daq_port`` its own,
     ``bridge_port`` the bridge's), as the real DAQ already runs on its bus; returns once
-    it has opened the bus (``ready``, its ready file, exists)."""
+    it has opened the bus (``ready``, its ready file, exists). ``extra``: its options."""
     from elhs_bringup.layout import EMULATOR
     from elhs_bringup.run import DEFAULT_RT_PRIORITY, emulator_argv, process_priority
 
     emulator = subprocess.Popen(
-        emulator_argv(f"{daq_port}>{bridge_port}", "realtime", CONFIG / "bench.yaml", ready),
+        emulator_argv(f"{daq_port}>{bridge_port}", "realtime", CONFIG / "bench.yaml", ready, extra),
         # a DAQ is real-time hardware: its stand-in at the SCHED_FIFO priority make run
         # gives it (elhs_bringup.run.process_priority; at normal
         # priority, beside the bridge's process at FIFO, it once went 5.4 ms without a

@@ -92,7 +92,20 @@ from elhs_lab.comparison.experiments import (
 )
 from elhs_lab.revision import git_revision
 
-__all__ = ["Suite", "free_port", "main", "make_parser", "run", "workspace_root"]
+__all__ = [
+    "DEFAULT_RT_PRIORITY",
+    "OneLineParser",
+    "Suite",
+    "check_rig_bus",
+    "executable",
+    "fifo_permitted",
+    "free_port",
+    "main",
+    "make_parser",
+    "ros_value",
+    "run",
+    "workspace_root",
+]
 
 NAMESPACE = "/elhs"
 
@@ -448,7 +461,7 @@ class Suite:
             str(self.root / "config" / "nodes.yaml"),
         ]
         for key, value in overrides.items():
-            args += ["-p", f"{key}:={_ros_value(value)}"]
+            args += ["-p", f"{key}:={ros_value(value)}"]
         return args
 
     def start(self) -> None:
@@ -780,7 +793,7 @@ def timing_stats(plant_stats: Path) -> dict[str, Any]:
     return out
 
 
-def _ros_value(value: Any) -> str:
+def ros_value(value: Any) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, str):

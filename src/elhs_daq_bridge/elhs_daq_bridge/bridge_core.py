@@ -42,6 +42,10 @@
   is category 0: 0 V, ``Enable`` 0, ``HydraulicEnable`` 0 (pump or blocking valve off).
   A sample whose position the DAQ could not measure (its frame in, the value outside
   the calibrated range: a broken wire) while armed is a fault at once.
+* **The DAQ's output watchdog, tested** (commissioning, :meth:`start_watchdog_test`):
+  armed at 0 V, no valve frame goes out for three watchdog times; ``DAQ_STATUS`` must
+  report the output off within the DAQ's configured time (:attr:`watchdog_test`). The
+  test ends in a latched fault (category 0), so nothing resumes by itself.
 * **Transitions** are appended to :attr:`events` once each, with their cause, for
   ``/rosout``, ``bridge_status`` and ``/diagnostics``.
 
@@ -75,6 +79,7 @@ from elhs_daq_bridge.frames import (
     SENSORS_A,
     SENSORS_B,
     SETPOINT,
+    STATUS,
     Calibration,
     Codec,
     FrameChecker,
@@ -85,6 +90,7 @@ __all__ = ["ARMED", "DISARMED", "FAULT", "BridgeCore", "Frame", "Sample"]
 DISARMED, ARMED, FAULT = 0, 1, 2  # the same values as elhs_msgs/BridgeStatus.STATE_*
 ARM_COMMAND_TIMEOUT_S = 1.0  # armed, and no command at all for this long: a fault
 _SEQ_MOD = 1 << 16
+WATCHDOG_TEST_MAX_V = 0.05  # the DAQ output watchdog test starts only from 0 V (+- this)
 _INVALID = FLAG_POSITION_INVALID | FLAG_P1_INVALID | FLAG_P2_INVALID | FLAG_SENSOR_FAULT
 
 
@@ -108,6 +114,13 @@ class Sample:
     supply_pa: float
     flags: int
     valve_command_v: float  # what the valve was given over the period ending here
+
+
+@dataclass
+class _WatchdogTest:
+    last_setpoint_t: float  # the last valve frame sent before the silence
+    until: float
+    cut_t: float | None = None  # the first DAQ_STATUS with the output off
 
 
 @dataclass
@@ -201,6 +214,12 @@ class BridgeCore:
         self.done = False  # bridge.stop_after_samples reached: disarmed, nothing published
         self._done_t = math.inf
         self.bus_state = "active"
+        self.last_volts = {"position": math.nan, "p1": math.nan, "p2": math.nan, "supply": math.nan}
+        self.daq_status: dict[str, float] = {}  # the last DAQ_STATUS frame's signals
+        self._wd_test: _WatchdogTest | None = None
+        # the last DAQ output watchdog test: last setpoint -> output off (s; None: not
+        # cut), and its outcome in words
+        self.watchdog_test: tuple[float | None, str] | None = None
 
     # -- transitions -----------------------------------------------------------------
     def _event(self, text: str) -> None:
@@ -222,6 +241,7 @@ class BridgeCore:
         HOLD (a fault of the commands) holds the rod while its position is trusted and
         a hold is configured; anything else, or a second fault of another kind, is a
         category 0 stop."""
+        self._abort_watchdog_test(f"fault: {cause}")  # the safe frame goes out at once
         kind = cause.split(" (", 1)[0]  # "valve heartbeat lost (59 ms)": one fault
         if all(f.split(" (", 1)[0] != kind for f in self.faults):
             self.faults.append(cause)
@@ -389,6 +409,7 @@ class BridgeCore:
 
     def disarm(self, cause: str = "operator") -> list[Frame]:
         """The operator's stop: category 0, whatever held the rod before."""
+        self._abort_watchdog_test(f"disarmed: {cause}")
         if self.state != DISARMED:
             self._event(f"disarmed: {cause}")
         self.state = DISARMED
@@ -413,8 +434,11 @@ class BridgeCore:
         if checked is None:
             return []
         name, signals = checked
+        if name == STATUS:
+            self._on_daq_status(signals, now)
+            return []
         if name not in (SENSORS_A, SENSORS_B):
-            return []  # DAQ_STATUS and our own frames: nothing to assemble
+            return []  # our own frames: nothing to assemble
         daq_seq = int(signals["SampleSeq"])
         use = self._in_sequence(daq_seq, name, now)
         if use is True or (use is None and self.lockstep):
@@ -550,6 +574,13 @@ class BridgeCore:
             self.counters["incomplete_samples"] += 1
         sample = self._sample(seq, p)
         self._last_sample = sample
+        volts = self.last_volts
+        volts["position"], volts["p1"] = (
+            (p.a["PositionVoltage"], p.a["P1Voltage"]) if p.a is not None else (math.nan,) * 2
+        )
+        volts["p2"], volts["supply"] = (
+            (p.b["P2Voltage"], p.b["SupplyVoltage"]) if p.b is not None else (math.nan,) * 2
+        )
         self.valve.published(seq, self._trusted_position(sample))
         n = int(self.params.stop_after_samples)
         if n and seq >= n - 1:  # the run's last sample: nothing after it is published
@@ -695,6 +726,54 @@ class BridgeCore:
         self.counters["frames_sent"] += 1
         return [Frame(self.codec.frame_id(SETPOINT), data)]
 
+    # -- the DAQ's output watchdog, tested ------------------------------------------------
+    def start_watchdog_test(self, now: float) -> str:
+        """Stop sending valve frames for three DAQ watchdog times (at least 100 ms),
+        armed at 0 V; "" when started, else why not."""
+        if self.state != ARMED:
+            return "not armed: arm first (the DAQ's output must be enabled to be cut)"
+        if abs(self._sent_v) > WATCHDOG_TEST_MAX_V:
+            return f"the valve command is {self._sent_v:+.3f} V: command 0 V first"
+        if self._wd_test is not None:
+            return "a test is running"
+        span = max(3e-3 * self.params.output_watchdog_ms, 0.1)
+        self._wd_test = _WatchdogTest(self._sent_t, now + span)
+        self._event(f"DAQ output watchdog test: no valve frame for {span * 1e3:.0f} ms")
+        return ""
+
+    @property
+    def muted(self) -> bool:
+        """No frame may go out (the DAQ output watchdog test's silence)."""
+        return self._wd_test is not None
+
+    def _on_daq_status(self, signals: dict[str, float], now: float) -> None:
+        self.daq_status = signals
+        t = self._wd_test
+        if t is not None and t.cut_t is None and not signals.get("OutputEnabled", 1.0):
+            t.cut_t = now
+
+    def _abort_watchdog_test(self, cause: str) -> None:
+        if self._wd_test is not None:
+            self._wd_test = None
+            self.watchdog_test = (None, f"aborted ({cause})")
+
+    def _end_watchdog_test(self, now: float) -> list[Frame]:
+        t = self._wd_test
+        if t is None or now < t.until:
+            return []
+        self._wd_test = None
+        limit = self.params.output_watchdog_ms
+        if t.cut_t is None:
+            after = None
+            text = f"the DAQ kept its output on for {(now - t.last_setpoint_t) * 1e3:.0f} ms "
+            text += f"with no setpoint (its watchdog: {limit} ms)"
+        else:
+            after = t.cut_t - t.last_setpoint_t
+            text = f"the DAQ cut its output {after * 1e3:.1f} ms after the last setpoint "
+            text += f"(its watchdog: {limit} ms)"
+        self.watchdog_test = (after, text)
+        return self.fault(f"DAQ output watchdog test done: {text}")
+
     def config_frame(self) -> Frame:
         """DAQ_CONFIG: the DAQ's own output watchdog (the valve goes safe if we die)."""
         self.counters["frames_sent"] += 1
@@ -704,7 +783,12 @@ class BridgeCore:
     # -- watchdogs -------------------------------------------------------------------
     def tick(self, now: float) -> list[Frame]:
         """Periodic checks (the notifier never calls on silence): command and sensor
-        watchdogs while armed; the sensor watchdog while a category 2 stop holds."""
+        watchdogs while armed; the sensor watchdog while a category 2 stop holds; the end
+        of a DAQ output watchdog test."""
+        if self._wd_test is not None:
+            ended = self._end_watchdog_test(now)
+            if ended:
+                return ended
         if self.state == FAULT and self.stop is StopCategory.HOLD:
             limit = self._fresh_limit()
             for name, t in self._last_sensor_t.items():

@@ -40,6 +40,7 @@ takes the commands and runs the watchdogs; one lock guards the bridge's state.
 from __future__ import annotations
 
 import contextlib
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -136,6 +137,8 @@ class BridgeNode(LifecycleNodeMixin, ElhsNode):
         self.create_service(Trigger, "~/start", self._on_start)
         self.create_service(Trigger, "~/arm", self._on_arm)
         self.create_service(Trigger, "~/disarm", self._on_disarm)
+        self.create_service(Trigger, "~/test_daq_watchdog", self._on_test_daq_watchdog)
+        self._watchdog_reported: tuple[float | None, str] | None = None
         self._state = CylinderState()
         self._status = BridgeStatus()
         self.cia: Cia408Output | None = None
@@ -340,7 +343,7 @@ class BridgeNode(LifecycleNodeMixin, ElhsNode):
         self.link.close()
 
     def _send(self, frames: list[Frame]) -> None:
-        if not self.link.up:
+        if not self.link.up or self.core.muted:  # muted: the DAQ watchdog test's silence
             return
         if self.cia is not None:  # the valve's frames become RPDO + SYNC
             frames = self.cia.route(frames, self.core.state == ARMED)
@@ -457,6 +460,16 @@ class BridgeNode(LifecycleNodeMixin, ElhsNode):
         self.publish_status()
         return response
 
+    def _on_test_daq_watchdog(self, request: Any, response: Any) -> Any:
+        """Commissioning: armed at 0 V, stop the valve frames and see the DAQ cut its
+        output by its own watchdog; the outcome on bridge_status (daq_watchdog_test*)."""
+        with self.lock:
+            why = self.core.start_watchdog_test(time.monotonic())
+        self._log_events()
+        response.success = not why
+        response.message = why or "started: the outcome on bridge_status.daq_watchdog_test"
+        return response
+
     # -- loop ---------------------------------------------------------------------------------
     def next_wake(self, now: float) -> float:
         return min(super().next_wake(now), 0.001)
@@ -490,6 +503,9 @@ class BridgeNode(LifecycleNodeMixin, ElhsNode):
                 self._send([self.core.config_frame()])
             self._next_config = now + 1.0
         self._log_events()
+        if self.core.watchdog_test is not self._watchdog_reported:
+            self._watchdog_reported = self.core.watchdog_test
+            self._next_status = now  # the test's outcome at once
         if now >= self._next_status:
             self._next_status = now + self._status_period
             self.publish_status()
@@ -540,6 +556,20 @@ class BridgeNode(LifecycleNodeMixin, ElhsNode):
             st.bus_state = c.bus_state
             st.bus_error_frames = c.counters["bus_error_frames"]
             st.reconnects = c.counters["reconnects"]
+            v = c.last_volts
+            st.position_v, st.p1_v, st.p2_v, st.supply_v = (
+                float(v["position"]),
+                float(v["p1"]),
+                float(v["p2"]),
+                float(v["supply"]),
+            )
+            st.daq_output_enabled = bool(c.daq_status.get("OutputEnabled", 0.0))
+            st.daq_watchdog_tripped = bool(c.daq_status.get("WatchdogTripped", 0.0))
+            test = c.watchdog_test
+            st.daq_watchdog_test_ms = (
+                test[0] * 1e3 if test is not None and test[0] is not None else math.nan
+            )
+            st.daq_watchdog_test = test[1] if test is not None else ""
         self.status_pub.publish(st)
 
     def diagnostic_values(self) -> dict[str, Any]:

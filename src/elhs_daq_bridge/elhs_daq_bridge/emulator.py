@@ -9,9 +9,9 @@ every frame's CRC and alive counter, and it enforces its own output watchdog: no
 enabled setpoint for ``OutputWatchdogMs`` (set by ``DAQ_CONFIG``) and the output goes
 to 0 V and the hydraulic-enable output drops (a category 0 stop), whatever the
 bridge does, also when the bridge process is killed. ``HydraulicEnable`` 0 in a
-setpoint puts the valve input at 0 V too; the emulated cylinder has no blocking valve,
-so it is modelled as no valve flow (the rod still moves with its leakage and load),
-which is less than a real blocking valve's lock.
+setpoint puts the valve input at 0 V too and, in real time, locks the rod where it is (the
+plant rests, sampled but not integrated), as the rig's blocking valve or its pump going
+off does: without it the valve's null bias would move the rod at a few mm/s.
 
 Transports: ``--interface virtual`` (python-can's, within one process: tests),
 ``--interface udp --channel LOCAL_PORT>PEER_PORT`` (the suite's point-to-point bus over
@@ -34,6 +34,10 @@ CANopen device on the same bus (:class:`elhs_daq_bridge.cia408.ValveDevice`, nod
 unless the device is in its active state), it trips to null by its own heartbeat
 consumer and RPDO deadline, and in lockstep each SYNC answers the current sample.
 ``--refuse-active``: the valve never enters the active state.
+
+Wiring faults (``--wiring reversed-valve|swapped-pressures|dead-p1|dead-p2|no-watchdog``,
+``--position-offset-mm``): a rig wired wrong, for the commissioning's tests. The DAQ
+sends ``DAQ_STATUS`` every 100 ms and at once when its output is cut or enabled.
 
 Fault injection (``--drop``, ``--duplicate``, ``--corrupt``, ``--delay-ms`` with a
 rate each, ``--silent-sensor A|B`` from ``--fault-after`` s, ``--bus-off-after`` s for
@@ -82,7 +86,9 @@ from elhs_daq_bridge.frames import (
 )
 from elhs_daq_bridge.udp_bus import open_bus
 
-__all__ = ["Emulator", "Faults", "main"]
+__all__ = ["WIRING_FAULTS", "Emulator", "Faults", "main"]
+
+WIRING_FAULTS = ("reversed-valve", "swapped-pressures", "dead-p1", "dead-p2", "no-watchdog")
 
 
 @dataclasses.dataclass
@@ -99,6 +105,14 @@ class Faults:
     bus_off_after_s: float = -1.0  # < 0: never
     bus_off_s: float = 0.0
     seed: int = 7
+    # wiring faults of a rig (commissioning catches each): the valve's command wires
+    # reversed, P1 and P2 swapped, the position sensor offset, a dead transducer (its
+    # channel at 0 V: "p1", "p2"), the DAQ's output watchdog disabled
+    reversed_valve: bool = False
+    swapped_pressures: bool = False
+    position_offset_m: float = 0.0
+    dead_sensor: str = ""
+    no_watchdog: bool = False
 
 
 class Emulator:
@@ -150,6 +164,7 @@ class Emulator:
         self._t0 = time.monotonic()
         self._measured: Any = None
         self._running = False
+        self._status_due = False  # DAQ_STATUS at the next tick: the output changed
         self.daq_seq = 0
         self.cia: Any = None  # the CiA 408 valve (attach_cia408_valve), else the DAQ's input
 
@@ -194,7 +209,9 @@ class Emulator:
                 self.counters["setpoints"] += 1
                 v = float(sig["SetpointVoltage"])
                 v = max(-self.rated_v, min(self.rated_v, v))  # the DAC's range
-                self.enabled = bool(sig["Enable"])
+                enabled = bool(sig["Enable"])
+                self._status_due |= enabled != self.enabled
+                self.enabled = enabled
                 # a DBC without the hydraulic-enable output: the hydraulics are always on
                 self.hydraulics = bool(sig.get("HydraulicEnable", 1.0))
                 self.output_v = v if self.enabled and self.hydraulics else SAFE_COMMAND_V
@@ -239,12 +256,15 @@ class Emulator:
         cal = self.cal
         f = self.faults
         silent = f.silent_sensor if time.monotonic() - self._t0 >= f.fault_after_s else ""
+        p1, p2 = (y.p2_pa, y.p1_pa) if f.swapped_pressures else (y.p1_pa, y.p2_pa)
+        p1_v = 0.0 if f.dead_sensor == "p1" else cal.p1.to_volts(p1)
+        p2_v = 0.0 if f.dead_sensor == "p2" else cal.p2.to_volts(p2)
         if silent != "A":
             self._send(
                 SENSORS_A,
                 {
-                    "PositionVoltage": cal.position.to_volts(y.position_m),
-                    "P1Voltage": cal.p1.to_volts(y.p1_pa),
+                    "PositionVoltage": cal.position.to_volts(y.position_m + f.position_offset_m),
+                    "P1Voltage": p1_v,
                     "SampleSeq": seq,
                     "AdcFault": 0,
                 },
@@ -253,7 +273,7 @@ class Emulator:
             self._send(
                 SENSORS_B,
                 {
-                    "P2Voltage": cal.p2.to_volts(y.p2_pa),
+                    "P2Voltage": p2_v,
                     "SupplyVoltage": cal.supply.to_volts(self.supply_pa),
                     "SampleSeq": seq,
                     "AdcFault": 0,
@@ -285,7 +305,8 @@ class Emulator:
         with self._lock:
             # the output is held for the coming period: it must not outlive the deadline
             self._check_watchdog(now, self.dt_s)
-            return self.output_v if self.enabled else SAFE_COMMAND_V
+            v = self.output_v if self.enabled else SAFE_COMMAND_V
+            return -v if self.faults.reversed_valve else v
 
     def output_deadline_s(self) -> float:
         """When the output watchdog cuts the output if no setpoint comes: the last
@@ -296,7 +317,10 @@ class Emulator:
     def _check_watchdog(self, now: float, held_s: float) -> None:
         """The output watchdog: 0 V once no valid setpoint came for ``watchdog_s``, or
         would not have by the end of an output held for ``held_s`` from ``now``."""
+        if self.faults.no_watchdog:
+            return
         if self.enabled and now + held_s - self._last_setpoint_t > self.watchdog_s:
+            self._status_due = True
             self.enabled = False
             self.hydraulics = False  # category 0: the DAQ's own stop
             self.output_v = SAFE_COMMAND_V
@@ -305,7 +329,9 @@ class Emulator:
 
     def _step(self, u: float, now: float) -> None:
         self.log.append((self.k, u, self.plant.truth().position_m, now - self._t0))
-        self.plant.step(u)
+        if self.hydraulics or self.lockstep or self.cia is not None:
+            self.plant.step(u)
+        # else: real time, the hydraulic enable off: the rod locked, the plant rests
         self.k += 1
 
     def run(self, stop: threading.Event) -> None:
@@ -337,7 +363,8 @@ class Emulator:
                 self._step(u, now)
             self.daq_seq += 1
             self.send_sample()  # before the first and after the last step: sampled at rest
-            if now >= next_status:
+            if now >= next_status or self._status_due:
+                self._status_due = False
                 self.send_status()
                 next_status = now + 0.1
 
@@ -414,6 +441,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--bus-off-after", type=float, default=-1.0)
     parser.add_argument("--bus-off-s", type=float, default=0.0)
     parser.add_argument("--valve", choices=("daq", "canopen"), default="daq")
+    parser.add_argument(
+        "--wiring",
+        action="append",
+        default=[],
+        choices=WIRING_FAULTS,
+        help="a wiring fault of the rig (repeatable)",
+    )
+    parser.add_argument("--position-offset-mm", type=float, default=0.0)
     parser.add_argument("--refuse-active", action="store_true", help="CiA 408 valve: never active")
     args = parser.parse_args(argv)
     # the DAQ's stand-in is real-time hardware: SCHED_FIFO when ELHS_RT_PRIORITY is set
@@ -436,6 +471,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.fault_after,
         args.bus_off_after,
         args.bus_off_s,
+        reversed_valve="reversed-valve" in args.wiring,
+        swapped_pressures="swapped-pressures" in args.wiring,
+        position_offset_m=args.position_offset_mm * 1e-3,
+        dead_sensor=next((w[5:] for w in args.wiring if w.startswith("dead-")), ""),
+        no_watchdog="no-watchdog" in args.wiring,
     )
     server = None
     if args.serve:

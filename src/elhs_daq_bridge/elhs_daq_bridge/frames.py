@@ -32,17 +32,19 @@ import cantools
 
 __all__ = [
     "CONFIG",
-    "SENSORS_A",
-    "SENSORS_B",
-    "SETPOINT",
-    "STATUS",
     "Calibration",
     "ChannelCalibration",
     "Codec",
     "FrameChecker",
     "FramePlan",
+    "SENSORS_A",
+    "SENSORS_B",
+    "SETPOINT",
+    "STATUS",
+    "bus_load",
     "crc8_j1850",
     "default_dbc_path",
+    "frame_bits",
 ]
 
 SENSORS_A = "DAQ_SENSORS_A"

@@ -35,3 +35,12 @@ uint64 incomplete_samples      # samples published with a channel missing (NaN, 
 string bus_state               # active | error_passive | bus_off | disconnected | closed (cleaned up)
 uint32 bus_error_frames        # error frames seen
 uint32 reconnects              # times the interface was reopened after a fault
+float64 position_v             # raw volts of the last sample, as the DAQ sent them (V):
+float64 p1_v                   #   position, P1, P2 and supply; NaN where its frame is missing
+float64 p2_v
+float64 supply_v
+bool daq_output_enabled        # DAQ_STATUS: the DAQ's valve output is enabled
+bool daq_watchdog_tripped      # DAQ_STATUS: the DAQ's output watchdog tripped
+float64 daq_watchdog_test_ms   # the last ~/test_daq_watchdog: its last setpoint -> the DAQ
+                               # reporting its output off (ms); NaN: none, or not cut
+string daq_watchdog_test       # that test's outcome in words ("" before the first)
