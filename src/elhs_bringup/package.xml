@@ -15,6 +15,7 @@
   <exec_depend>elhs_plant_sim</exec_depend>
   <exec_depend>elhs_controller</exec_depend>
   <exec_depend>elhs_daq_bridge</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>

@@ -18,11 +18,11 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
+from browser import screenshot
 from conftest import Bags, analyze, record
 from mcap.reader import make_reader
 from mcap.writer import Writer
@@ -256,28 +256,11 @@ def test_real_time_composed_run_has_its_loop_clock_and_trace(bags: Bags, tmp_pat
     assert all(v >= 0.0 for v in trace["segment_p99_us"].values())
 
 
-BROWSER = next(
-    (b for b in ("chromium-headless-shell", "chromium") if shutil.which(b) is not None), None
-)
-
-
 def test_report_screenshot_shows_the_figures(report: tuple[Path, str], tmp_path: Path) -> None:
-    if BROWSER is None:
-        if os.environ.get("CI"):
-            pytest.fail("chromium-headless-shell is not installed (.ci/run installs it)")
-        pytest.skip("no chromium-headless-shell here: apt-get install chromium-headless-shell")
     out, _ = report
-    shot = tmp_path / "report.png"
-    proc = subprocess.run(
-        [BROWSER, "--headless", "--no-sandbox", "--disable-gpu",
-         "--disable-background-networking", "--disable-component-update", "--no-first-run",
-         "--disable-sync", "--disable-extensions", "--hide-scrollbars",
-         "--proxy-server=http://127.0.0.1:9",  # should anything try the network: loopback
-         f"--user-data-dir={tmp_path / 'profile'}", "--window-size=1200,2600",
-         f"--screenshot={shot}", (out / "report.html").as_uri()],
-        capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
-    assert shot.is_file(), proc.stdout + proc.stderr
+    shot = screenshot(out / "report.html", tmp_path / "report.png", tmp_path / "profile")
+    if shot is None:
+        pytest.skip("no chromium-headless-shell here: apt-get install chromium-headless-shell")
     shutil.copy(shot, out / "report_screenshot.png")  # for a person to look at
     from matplotlib.image import imread
 

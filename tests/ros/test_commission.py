@@ -13,7 +13,6 @@ sees a fault fails.
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import subprocess
 import sys
@@ -23,6 +22,7 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
+from browser import screenshot
 from suite_util import kill_group, one_line_error, start_emulator
 
 from elhs_bringup.run import free_port
@@ -156,29 +156,12 @@ def test_a_bad_rig_file_is_refused_before_anything_starts(
     assert not (tmp_path / "out").exists()
 
 
-BROWSER = next(
-    (b for b in ("chromium-headless-shell", "chromium") if shutil.which(b) is not None), None
-)
-
-
 def _screenshot(page: Path, tmp_path: Path) -> None:
     """The report in a real browser: its screenshot has the steps' tables and the
     polarity figure (colored plot lines)."""
-    if BROWSER is None:
-        if os.environ.get("CI"):
-            pytest.fail("chromium-headless-shell is not installed (.ci/run installs it)")
+    shot = screenshot(page, tmp_path / "commission.png", tmp_path / "profile", "1200,3000")
+    if shot is None:
         return
-    shot = tmp_path / "commission.png"
-    proc = subprocess.run(
-        [BROWSER, "--headless", "--no-sandbox", "--disable-gpu",
-         "--disable-background-networking", "--disable-component-update", "--no-first-run",
-         "--disable-sync", "--disable-extensions", "--hide-scrollbars",
-         "--proxy-server=http://127.0.0.1:9",  # should anything try the network: loopback
-         f"--user-data-dir={tmp_path / 'profile'}", "--window-size=1200,3000",
-         f"--screenshot={shot}", page.as_uri()],
-        capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
-    assert shot.is_file(), proc.stdout + proc.stderr
     shutil.copy(shot, page.with_name("commission_screenshot.png"))  # for a person to look at
     from matplotlib.image import imread
 

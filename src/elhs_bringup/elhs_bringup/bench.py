@@ -271,6 +271,72 @@ def bench_can_chain() -> dict[str, Any]:
     return out
 
 
+def bench_commission(runs: Path) -> dict[str, Any]:
+    """``make commission`` against the bench emulator (the rig's DAQ started apart, the
+    rod mid-stroke, no load), with the example rig file's default watchdogs: how long the
+    whole procedure takes and where it ended (the ``commission_*`` keys)."""
+    import yaml
+
+    from elhs_bringup.layout import EMULATOR
+    from elhs_bringup.run import (
+        DEFAULT_RT_PRIORITY,
+        START_TIMEOUT_S,
+        emulator_argv,
+        free_port,
+        process_priority,
+    )
+    from elhs_core.rig import load_rig
+
+    root = workspace_root()
+    folder = runs / "commission"
+    folder.mkdir(parents=True, exist_ok=True)
+    bridge_port, daq_port = free_port(), free_port()
+    rig = yaml.safe_load((root / "config" / "rigs" / "example.yaml").read_text())
+    rig["rig"]["name"] = "bench_emulator"
+    rig["bridge"].update(interface="udp", channel=f"{bridge_port}>{daq_port}")
+    rig_file = folder / "bench_emulator.yaml"
+    rig_file.write_text(yaml.safe_dump(rig, sort_keys=False))
+    load_rig(rig_file)
+    ready = folder / "emulator.ready"
+    ready.unlink(missing_ok=True)
+    env = {**os.environ, "ELHS_RT_PRIORITY": str(process_priority(EMULATOR, DEFAULT_RT_PRIORITY))}
+    mid_stroke = ["--set", "plant.initial_position_m=0.01", "--set", "plant.load=false"]
+    emulator = subprocess.Popen(
+        emulator_argv(
+            f"{daq_port}>{bridge_port}", "realtime", root / "config" / "bench.yaml", ready,
+            mid_stroke,
+        ),
+        env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    try:
+        end = time.monotonic() + START_TIMEOUT_S
+        while not ready.exists() and time.monotonic() < end and emulator.poll() is None:
+            time.sleep(0.05)
+        started = time.monotonic()
+        done = subprocess.run(
+            [sys.executable, "-m", "elhs_bringup.commission", "--rig", str(rig_file),
+             "--out", str(folder / "out")],
+            capture_output=True, text=True, timeout=600,
+        )  # fmt: skip
+        took = time.monotonic() - started
+    finally:
+        emulator.terminate()
+        emulator.wait(timeout=10)
+    reports = sorted((folder / "out").glob("*/*/commission.json"))
+    if not reports:
+        return {"commission_error": (done.stdout + done.stderr).strip().splitlines()[-1:]}
+    report = json.loads(reports[-1].read_text())
+    failed = next((st for st in report["steps"] if not st["passed"]), None)
+    return {
+        "commission_s": round(took, 1),
+        "commission_exit_status": done.returncode,
+        "commission_steps_passed": sum(st["passed"] for st in report["steps"]),
+        "commission_failed_step": None
+        if failed is None
+        else f"{failed['step']}: {failed['message']}",
+    }
+
+
 PINGPONG_VARIANTS = (
     # (name, layout: two processes or one, --message, Fast DDS data sharing allowed)
     ("processes_unbounded", "processes", "unbounded", False),
@@ -428,6 +494,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     }
     print("bench: the CAN chain's CPU per sample (bare, with a subscriber)", flush=True)
     result.update(bench_can_chain())
+    print("bench: make commission against the emulator (the default watchdogs)", flush=True)
+    result.update(bench_commission(runs))
     print("bench: rclpy ping-pong floor (four transports, 10 s each)", flush=True)
     result.update(bench_pingpong(10.0, args.rt_priority))
     p99 = result.get("state_to_command_latency_us_p99")

@@ -94,14 +94,17 @@ from elhs_lab.revision import git_revision
 
 __all__ = [
     "DEFAULT_RT_PRIORITY",
+    "START_TIMEOUT_S",
     "OneLineParser",
     "Suite",
     "check_rig_bus",
+    "emulator_argv",
     "executable",
     "fifo_permitted",
     "free_port",
     "main",
     "make_parser",
+    "process_priority",
     "ros_value",
     "run",
     "workspace_root",

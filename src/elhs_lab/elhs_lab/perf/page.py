@@ -124,6 +124,10 @@ CAN_ROWS: list[Row] = [
      "(`elhs_bringup.chain_bench`; 1000 = a whole core at 1 kHz)", "us", US),
     ("can_chain_cpu_us_per_sample_subscribed", "the same, one subscriber to its four topics "
      "(as the recorder)", "us", US),
+    ("commission_s", "`make commission` against the emulator, the whole procedure "
+     "(default watchdogs)", "s", _num(1)),
+    ("commission_steps_passed", "its steps passed (of 6)", "", str),
+    ("commission_failed_step", "the step it stopped at, and why", "", str),
 ]  # fmt: skip
 
 OTHER_ROWS: list[Row] = [
