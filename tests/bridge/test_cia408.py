@@ -29,13 +29,13 @@ from elhs_daq_bridge.cia408 import (
     SWITCHED_ON,
     Cia408Config,
     Cia408Master,
-    ValveDevice,
     attach_network,
     counts_to_volts,
     detach_network,
     state_of_status,
     volts_to_counts,
 )
+from elhs_daq_bridge.cia408_device import ValveDevice
 
 pytestmark = pytest.mark.realtime  # timing is part of what is tested: run alone
 
@@ -95,7 +95,7 @@ def wait_until(cond: Callable[[], bool], timeout_s: float = 1.0) -> bool:
 
 # -- pure --------------------------------------------------------------------------------
 def test_status_words_decode_to_their_state() -> None:
-    for state, sw in cia408._STATUS_BITS.items():
+    for state, sw in cia408.STATUS_BITS.items():
         assert state_of_status(sw) == state
         assert state_of_status(sw | 0x0200 | 0x0080) == state  # remote, warning
     assert state_of_status(0x000F) == FAULT  # fault reaction active

@@ -40,6 +40,7 @@ import yaml
 from elhs_bringup.recorder import params_yaml
 from elhs_bringup.run import (
     DEFAULT_RT_PRIORITY,
+    ExitStatus,
     OneLineParser,
     check_rig_bus,
     executable,
@@ -409,7 +410,7 @@ def calibrate(c: Commissioner, rig: Rig, ends_m: tuple[float, float]) -> int:
             )
         except EOFError:
             print("commission: calibration needs the operator at this terminal")
-            return 1
+            return ExitStatus.FAILED
         t0 = time.monotonic()
         c.spin(0.5)
         read = [float(st.position_v) for t, st in c.statuses if t >= t0]
@@ -421,13 +422,13 @@ def calibrate(c: Commissioner, rig: Rig, ends_m: tuple[float, float]) -> int:
         )
     except ValueError as exc:
         print(f"commission: calibration FAILED: {exc}")
-        return 1
+        return ExitStatus.FAILED
     backup = write_calibration(rig.path, gain, offset)
     print(
         f"commission: bridge.position_gain = {gain:.6g} m/V, bridge.position_offset_v = "
         f"{offset:.6g} V written to {rig.path} (the previous version: {backup})"
     )
-    return 0
+    return ExitStatus.OK
 
 
 # -- the first closed-loop motion: the real loop, elhs_bringup.run --plant rig ----------------
@@ -601,7 +602,7 @@ def run(args: argparse.Namespace) -> int:
             return calibrate(c, rig, args.calibrate)
         except StepFailedError as exc:
             _print(exc.result)
-            return 1
+            return ExitStatus.FAILED
         finally:
             c.close()
             rclpy.try_shutdown()
@@ -654,10 +655,10 @@ def run(args: argparse.Namespace) -> int:
     print(f"commission: report {out / 'commission.html'}")
     if passed:
         print(f"commission: rig {rig.name}: every step passed")
-        return 0
+        return ExitStatus.OK
     failed = next(r for r in results if not r.passed)
     print(f"commission: FAILED at {failed.step.value}: {failed.message}")
-    return 1
+    return ExitStatus.FAILED
 
 
 def make_parser() -> argparse.ArgumentParser:
@@ -686,7 +687,7 @@ def main(argv: list[str] | None = None) -> int:
         return run(args)
     except ParameterError as exc:
         print(f"error: {exc}", file=sys.stderr, flush=True)
-        return 2
+        return ExitStatus.BAD_PARAMETER
 
 
 if __name__ == "__main__":

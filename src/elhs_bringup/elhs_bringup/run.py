@@ -95,6 +95,7 @@ from elhs_lab.revision import git_revision
 __all__ = [
     "DEFAULT_RT_PRIORITY",
     "START_TIMEOUT_S",
+    "ExitStatus",
     "OneLineParser",
     "Suite",
     "check_rig_bus",
@@ -860,7 +861,18 @@ def gains_line(args: argparse.Namespace, params: SuiteParams, rig: Rig | None = 
     return f"tuned ({TUNED_GAINS_FILE}, {name})"
 
 
-EXIT_OK, EXIT_FAILED, EXIT_BAD_PARAMETER, EXIT_DIVERGED, EXIT_SAFETY, EXIT_INTRUDER = range(6)
+class ExitStatus(enum.IntEnum):
+    """A run's exit status (docs/safety.md); commissioning uses the first three."""
+
+    OK = 0
+    FAILED = 1
+    BAD_PARAMETER = 2
+    DIVERGED = 3
+    SAFETY = 4
+    INTRUDER = 5
+
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_PARAMETER, EXIT_DIVERGED, EXIT_SAFETY, EXIT_INTRUDER = ExitStatus
 
 
 class OneLineParser(argparse.ArgumentParser):

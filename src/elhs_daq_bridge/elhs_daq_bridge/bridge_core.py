@@ -56,6 +56,7 @@ does not run away; :meth:`arm` answers the current sample at once.
 
 from __future__ import annotations
 
+import enum
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -85,9 +86,18 @@ from elhs_daq_bridge.frames import (
     FrameChecker,
 )
 
-__all__ = ["ARMED", "DISARMED", "FAULT", "BridgeCore", "Frame", "Sample"]
+__all__ = ["ARMED", "DISARMED", "FAULT", "BridgeCore", "BridgeState", "Frame", "Sample"]
 
-DISARMED, ARMED, FAULT = 0, 1, 2  # the same values as elhs_msgs/BridgeStatus.STATE_*
+
+class BridgeState(enum.IntEnum):
+    """The bridge's state: the values of elhs_msgs/BridgeStatus.STATE_*."""
+
+    DISARMED = 0
+    ARMED = 1
+    FAULT = 2
+
+
+DISARMED, ARMED, FAULT = BridgeState.DISARMED, BridgeState.ARMED, BridgeState.FAULT
 ARM_COMMAND_TIMEOUT_S = 1.0  # armed, and no command at all for this long: a fault
 _SEQ_MOD = 1 << 16
 WATCHDOG_TEST_MAX_V = 0.05  # the DAQ output watchdog test starts only from 0 V (+- this)

@@ -29,7 +29,7 @@ arrived (while it waits, sample k's frames are repeated every 10 ms, as a DAQ th
 keeps sampling a frozen plant would), so a lockstep run over CAN is deterministic.
 
 CiA 408 valve (``--valve canopen``, the bridge's ``canopen`` backend): the valve is a
-CANopen device on the same bus (:class:`elhs_daq_bridge.cia408.ValveDevice`, node
+CANopen device on the same bus (:class:`elhs_daq_bridge.cia408_device.ValveDevice`, node
 0x20, sharing the emulator's one notifier): the plant gets its spool command (null
 unless the device is in its active state), it trips to null by its own heartbeat
 consumer and RPDO deadline, and in lockstep each SYNC answers the current sample.
@@ -170,7 +170,8 @@ class Emulator:
 
     def attach_cia408_valve(self, notifier: can.Notifier, refuse_active: bool = False) -> Any:
         """Put the CiA 408 valve on the bus (sharing ``notifier``); the plant follows it."""
-        from elhs_daq_bridge.cia408 import ValveDevice, attach_network
+        from elhs_daq_bridge.cia408 import attach_network
+        from elhs_daq_bridge.cia408_device import ValveDevice
 
         valve = ValveDevice(
             attach_network(self.bus, notifier),
