@@ -213,3 +213,16 @@ def one_line_error(proc: subprocess.CompletedProcess[str], status: int = 2) -> s
     lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1, lines
     return lines[0]
+
+
+def loopback_rig_file(tmp_path: Path, bridge_port: int, daq_port: int, **bridge: Any) -> Path:
+    """The template rig file (config/rigs/example.yaml) on the loopback UDP bus of an
+    emulator started apart, named ``loopback``; ``bridge``: other bridge fields."""
+    import yaml
+
+    data = yaml.safe_load((CONFIG / "rigs" / "example.yaml").read_text())
+    data["rig"]["name"] = "loopback"
+    data["bridge"].update(interface="udp", channel=f"{bridge_port}>{daq_port}", **bridge)
+    path = tmp_path / "loopback.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path

@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 import yaml
 from browser import screenshot
-from suite_util import kill_group, one_line_error, start_emulator
+from suite_util import kill_group, loopback_rig_file, one_line_error, start_emulator
 
 from elhs_bringup.run import free_port
 
@@ -33,17 +33,9 @@ MID_STROKE = ["--set", "plant.initial_position_m=0.01", "--set", "plant.load=fal
 
 
 def _rig_file(tmp_path: Path, bridge_port: int, daq_port: int) -> Path:
-    data = yaml.safe_load(EXAMPLE.read_text())
-    data["rig"]["name"] = "loopback"
-    data["bridge"].update(
-        interface="udp",
-        channel=f"{bridge_port}>{daq_port}",
-        command_timeout_s=0.05,
-        sensor_timeout_s=0.05,
+    return loopback_rig_file(
+        tmp_path, bridge_port, daq_port, command_timeout_s=0.05, sensor_timeout_s=0.05
     )
-    path = tmp_path / "loopback.yaml"
-    path.write_text(yaml.safe_dump(data, sort_keys=False))
-    return path
 
 
 def commission(

@@ -15,7 +15,14 @@ from pathlib import Path
 
 import pytest
 import yaml
-from suite_util import decode_bag, kill_group, one_line_error, run_suite, start_emulator
+from suite_util import (
+    decode_bag,
+    kill_group,
+    loopback_rig_file,
+    one_line_error,
+    run_suite,
+    start_emulator,
+)
 
 from elhs_bringup.run import free_port
 from elhs_lab.bags.bag import read_metadata_records
@@ -24,23 +31,13 @@ ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "config" / "rigs" / "example.yaml"
 
 
-def _rig_file(tmp_path: Path, bridge_port: int, daq_port: int) -> Path:
-    data = yaml.safe_load(EXAMPLE.read_text())
-    data["rig"]["name"] = "loopback"
-    data["bridge"]["interface"] = "udp"
-    data["bridge"]["channel"] = f"{bridge_port}>{daq_port}"
-    path = tmp_path / "loopback.yaml"
-    path.write_text(yaml.safe_dump(data, sort_keys=False))
-    return path
-
-
 @pytest.fixture
 def rig(ros_child_env: dict[str, str], tmp_path: Path) -> Iterator[Path]:
     """The emulator on its bus, then the rig file that names that bus."""
     bridge_port, daq_port = free_port(), free_port()
     emulator = start_emulator(ros_child_env, tmp_path / "emulator.ready", daq_port, bridge_port)
     try:
-        yield _rig_file(tmp_path, bridge_port, daq_port)
+        yield loopback_rig_file(tmp_path, bridge_port, daq_port)
     finally:
         kill_group(emulator)
 

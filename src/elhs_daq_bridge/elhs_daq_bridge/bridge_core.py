@@ -224,7 +224,7 @@ class BridgeCore:
         self.done = False  # bridge.stop_after_samples reached: disarmed, nothing published
         self._done_t = math.inf
         self.bus_state = "active"
-        self.last_volts = {"position": math.nan, "p1": math.nan, "p2": math.nan, "supply": math.nan}
+        self._last_signals: tuple[dict[str, float] | None, dict[str, float] | None] = (None, None)
         self.daq_status: dict[str, float] = {}  # the last DAQ_STATUS frame's signals
         self._wd_test: _WatchdogTest | None = None
         # the last DAQ output watchdog test: last setpoint -> output off (s; None: not
@@ -584,13 +584,7 @@ class BridgeCore:
             self.counters["incomplete_samples"] += 1
         sample = self._sample(seq, p)
         self._last_sample = sample
-        volts = self.last_volts
-        volts["position"], volts["p1"] = (
-            (p.a["PositionVoltage"], p.a["P1Voltage"]) if p.a is not None else (math.nan,) * 2
-        )
-        volts["p2"], volts["supply"] = (
-            (p.b["P2Voltage"], p.b["SupplyVoltage"]) if p.b is not None else (math.nan,) * 2
-        )
+        self._last_signals = (p.a, p.b)  # their volts read at status time, not per sample
         self.valve.published(seq, self._trusted_position(sample))
         n = int(self.params.stop_after_samples)
         if n and seq >= n - 1:  # the run's last sample: nothing after it is published
@@ -719,6 +713,8 @@ class BridgeCore:
         )
 
     def _valve_frame(self, v: float, enable: bool, flags: int, now: float) -> list[Frame]:
+        if self.muted:
+            return []  # the DAQ output watchdog test's silence: no valve frame at all
         s = self._last_sample
         daq_seq = s.daq_seq if s is not None else 0
         if self.lockstep and self._answered_daq == daq_seq:
@@ -753,8 +749,20 @@ class BridgeCore:
 
     @property
     def muted(self) -> bool:
-        """No frame may go out (the DAQ output watchdog test's silence)."""
+        """The DAQ output watchdog test's silence: no valve frame goes out."""
         return self._wd_test is not None
+
+    @property
+    def last_volts(self) -> dict[str, float]:
+        """The raw volts of the last sample published (NaN where its frame was missing)."""
+        a, b = self._last_signals
+        nan = math.nan
+        return {
+            "position": a["PositionVoltage"] if a is not None else nan,
+            "p1": a["P1Voltage"] if a is not None else nan,
+            "p2": b["P2Voltage"] if b is not None else nan,
+            "supply": b["SupplyVoltage"] if b is not None else nan,
+        }
 
     def _on_daq_status(self, signals: dict[str, float], now: float) -> None:
         self.daq_status = signals

@@ -343,7 +343,7 @@ class BridgeNode(LifecycleNodeMixin, ElhsNode):
         self.link.close()
 
     def _send(self, frames: list[Frame]) -> None:
-        if not self.link.up or self.core.muted:  # muted: the DAQ watchdog test's silence
+        if not self.link.up:
             return
         if self.cia is not None:  # the valve's frames become RPDO + SYNC
             frames = self.cia.route(frames, self.core.state == ARMED)
