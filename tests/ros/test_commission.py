@@ -86,11 +86,12 @@ def test_a_clean_rig_passes_every_step_and_the_report_shows_them(
     # exit is 0, or 4 with safety events of this machine (docs/bridge.md), reported
     fm = steps["first closed-loop motion"]
     checks = {c["name"]: c for c in fm["checks"]}
-    assert checks["RMSE"]["passed"] and checks["max |e|"]["passed"], fm
     if fm["passed"]:
+        assert checks["RMSE"]["passed"] and checks["max |e|"]["passed"], fm
         assert code == 0 and report["passed"] and "every step passed" in text
-    else:
+    else:  # the controller's safe commands replaced its output: its tracking is not judged
         assert code == 1 and "safety events" in fm["message"], fm
+        assert "RMSE" in checks and "max |e|" in checks, fm
     assert (folder / "commission.html").is_file()
     assert list((folder / "first_motion").glob("*/summary.json"))
     _screenshot(folder / "commission.html", tmp_path)
