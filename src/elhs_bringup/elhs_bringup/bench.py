@@ -271,6 +271,21 @@ def bench_can_chain() -> dict[str, Any]:
     return out
 
 
+def bench_publish() -> dict[str, Any]:
+    """A sample's four stream publishes as objects and as :mod:`elhs_ros.cdr` bytes
+    (:mod:`elhs_bringup.publish_bench`): the ``publish_us_per_sample_*`` keys."""
+    done = subprocess.run(
+        [sys.executable, "-m", "elhs_bringup.publish_bench"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    lines = [ln for ln in done.stdout.splitlines() if ln.startswith("{")]
+    if done.returncode != 0 or not lines:
+        return {"publish_error": (done.stderr.strip().splitlines() or ["failed"])[-1]}
+    return dict(json.loads(lines[-1]))
+
+
 def bench_commission(runs: Path) -> dict[str, Any]:
     """``make commission`` against the bench emulator (the rig's DAQ started apart, the
     rod mid-stroke, no load), with the example rig file's default watchdogs: how long the
@@ -494,6 +509,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     }
     print("bench: the CAN chain's CPU per sample (bare, with a subscriber)", flush=True)
     result.update(bench_can_chain())
+    print("bench: a sample's four publishes, objects against CDR bytes", flush=True)
+    result.update(bench_publish())
     print("bench: make commission against the emulator (the default watchdogs)", flush=True)
     result.update(bench_commission(runs))
     print("bench: rclpy ping-pong floor (four transports, 10 s each)", flush=True)

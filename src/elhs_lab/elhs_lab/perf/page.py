@@ -124,6 +124,12 @@ CAN_ROWS: list[Row] = [
      "(`elhs_bringup.chain_bench`; 1000 = a whole core at 1 kHz)", "us", US),
     ("can_chain_cpu_us_per_sample_subscribed", "the same, one subscriber to its four topics "
      "(as the recorder)", "us", US),
+    ("publish_us_per_sample_object_subscribed", "a sample's four stream publishes as "
+     "message objects, one subscriber (`elhs_bringup.publish_bench`, 1 kHz)", "us", US),
+    ("publish_us_per_sample_cdr_subscribed", "the same four as `elhs_ros.cdr` bytes (what "
+     "the nodes publish)", "us", US),
+    ("publish_us_per_sample_object", "as objects, nobody subscribed", "us", US),
+    ("publish_us_per_sample_cdr", "as CDR bytes, nobody subscribed", "us", US),
     ("commission_s", "`make commission` against the emulator, the whole procedure "
      "(default watchdogs)", "s", _num(1)),
     ("commission_steps_passed", "its steps passed (of 6)", "", str),

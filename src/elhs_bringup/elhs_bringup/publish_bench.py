@@ -1,0 +1,129 @@
+"""What publishing one sample's stream messages costs: ``python -m elhs_bringup.publish_bench``.
+
+A sample of the critical path publishes four messages (``state``, ``estimate``,
+``command``, ``status``). This publishes them at 1 kHz (a sleep between samples, as
+the loop sleeps between sensor frames) as message objects and as the CDR bytes of
+:mod:`elhs_ros.cdr`, alternating the two in blocks of 300 samples so that both see the
+same machine, first with nobody subscribed and then with one subscriber in another
+process taking them raw, as the recorder does. It prints one JSON object: the
+publishing thread's CPU per sample in microseconds, the median over the blocks
+(``publish_us_per_sample_object``, ``publish_us_per_sample_cdr``, and the same keys
+with ``_subscribed``); ``make bench`` merges them into results/bench.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import time
+from typing import Any
+
+SUBSCRIBER = """
+import sys, time, rclpy
+from elhs_ros import topics
+from elhs_bringup.publish_bench import STREAMS
+rclpy.init()
+node = rclpy.create_node("publish_bench_subscriber")
+for name, kind in STREAMS:
+    node.create_subscription(kind, "/publish_bench/" + name, lambda m: None,
+                             topics.recorder_qos(), raw=True)
+print("ready", flush=True)
+end = time.monotonic() + float(sys.argv[1])
+while time.monotonic() < end:
+    rclpy.spin_once(node, timeout_sec=0.05)
+"""
+
+
+def _streams() -> list[tuple[str, type]]:
+    from elhs_msgs.msg import ControllerStatus, CylinderState, ObserverEstimate, ValveCommand
+
+    return [
+        ("state", CylinderState),
+        ("estimate", ObserverEstimate),
+        ("command", ValveCommand),
+        ("status", ControllerStatus),
+    ]
+
+
+STREAMS = _streams()
+
+
+def measure(node: Any, blocks: int, samples: int, period_s: float) -> dict[str, float]:
+    """Median CPU per sample (us) of the four publishes, object and CDR alternating."""
+    from elhs_ros import topics
+    from elhs_ros.cdr import encoder_for
+
+    pubs = []
+    for name, kind in STREAMS:
+        msg = kind()
+        for field in ("controller", "trajectory"):
+            if hasattr(msg, field):
+                setattr(msg, field, "gismc_ppc" if field == "controller" else "sine")
+        pub = node.create_publisher(kind, "/publish_bench/" + name, topics.stream_publisher_qos())
+        pubs.append((pub, msg, encoder_for(kind).encode))
+    per: dict[str, list[float]] = {"object": [], "cdr": []}
+    for _ in range(blocks):
+        for form in per:
+            cpu = 0.0
+            for _ in range(samples):
+                c0 = time.thread_time()
+                for pub, msg, encode in pubs:
+                    pub.publish(msg if form == "object" else encode(msg))
+                cpu += time.thread_time() - c0
+                time.sleep(period_s)
+            per[form].append(cpu / samples * 1e6)
+    for pub, _, _ in pubs:
+        node.destroy_publisher(pub)
+    return {form: round(statistics.median(v), 1) for form, v in per.items()}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="elhs_bringup.publish_bench", description=__doc__)
+    parser.add_argument("--blocks", type=int, default=10, help="blocks of each form")
+    parser.add_argument("--samples", type=int, default=300, help="samples per block")
+    args = parser.parse_args(argv)
+    import rclpy
+
+    rclpy.init()
+    out: dict[str, Any] = {}
+    sub = None
+    try:
+        node = rclpy.create_node("publish_bench")
+        for key in ("", "_subscribed"):
+            if key:
+                sub = subprocess.Popen(
+                    [sys.executable, "-c", SUBSCRIBER, "600"], stdout=subprocess.PIPE, text=True
+                )
+                assert sub.stdout is not None and sub.stdout.readline().strip() == "ready"
+            r = measure_matched(node, args, wait_subscriber=bool(key))
+            out[f"publish_us_per_sample_object{key}"] = r["object"]
+            out[f"publish_us_per_sample_cdr{key}"] = r["cdr"]
+        print(json.dumps(out), flush=True)
+    finally:
+        if sub is not None:
+            sub.kill()
+            sub.wait(timeout=10)
+        rclpy.try_shutdown()
+    return 0
+
+
+def measure_matched(node: Any, args: argparse.Namespace, wait_subscriber: bool) -> dict[str, float]:
+    """:func:`measure`, after the subscriber (if any) matched every topic."""
+    if wait_subscriber:
+        end = time.monotonic() + 30.0
+        names = {"/publish_bench/" + n for n, _ in STREAMS}
+        while time.monotonic() < end:
+            if all(node.count_subscribers(n) >= 1 for n in names):
+                break
+            time.sleep(0.05)
+        else:
+            raise RuntimeError("the subscriber did not match within 30 s")
+        time.sleep(1.0)
+    return measure(node, args.blocks, args.samples, 0.0008)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
