@@ -10,7 +10,14 @@ from elhs_core.model import ModelParams
 from elhs_core.node_params import BridgeParams
 from elhs_core.params import LimitsParams, SafeStopParams
 from elhs_daq_bridge.bridge_core import BridgeCore, Frame
-from elhs_daq_bridge.frames import SENSORS_A, SENSORS_B, Calibration, Codec
+from elhs_daq_bridge.frames import (
+    SENSORS_A,
+    SENSORS_B,
+    SETPOINT,
+    SETPOINT_COUNTER_MOD,
+    Calibration,
+    Codec,
+)
 
 
 def make_core(
@@ -33,8 +40,16 @@ def make_core(
 
 
 def sensor_frames(
-    core: BridgeCore, seq: int, x: float = 0.005, p: float = 8e6, p1: float | None = None
+    core: BridgeCore,
+    seq: int,
+    x: float = 0.005,
+    p: float = 8e6,
+    p1: float | None = None,
+    driven_by: int | None = None,
 ) -> list[Frame]:
+    """``driven_by``: the alive counter of the setpoint frame the DAQ says drove the valve
+    over the period (its SetpointCounter; None: the last frame the bridge sent, on time)."""
+    counter = core.codec.last_counter(SETPOINT) if driven_by is None else driven_by
     cal = core.calibration
     c = core.codec
     a = c.encode(
@@ -44,6 +59,7 @@ def sensor_frames(
             "P1Voltage": cal.p1.to_volts(p if p1 is None else p1),
             "SampleSeq": seq,
             "AdcFault": 0,
+            "SetpointCounter": counter % SETPOINT_COUNTER_MOD,
         },
     )
     b = c.encode(
@@ -53,6 +69,7 @@ def sensor_frames(
             "SupplyVoltage": cal.supply.to_volts(16e6),
             "SampleSeq": seq,
             "AdcFault": 0,
+            "OutputOff": 0,
         },
     )
     return [Frame(c.frame_id(SENSORS_A), a), Frame(c.frame_id(SENSORS_B), b)]

@@ -120,6 +120,7 @@ def test_sensor_round_trip_through_the_calibration(codec: Codec) -> None:
                 "P1Voltage": cal.p1.to_volts(p1),
                 "SampleSeq": i,
                 "AdcFault": 0,
+                "SetpointCounter": 0,
             },
         )
         name, sig = checker.check(codec.frame_id(SENSORS_A), a)  # type: ignore[misc]
@@ -134,6 +135,7 @@ def test_sensor_round_trip_through_the_calibration(codec: Codec) -> None:
                 "SupplyVoltage": cal.supply.to_volts(16e6),
                 "SampleSeq": i,
                 "AdcFault": 0,
+                "OutputOff": 0,
             },
         )
         assert checker.check(codec.frame_id(SENSORS_B), b) is not None
@@ -187,7 +189,13 @@ def test_the_counter_wraps_at_16(codec: Codec) -> None:
     frames = [
         codec.encode_with_counter(
             SENSORS_A,
-            {"PositionVoltage": 5.0, "P1Voltage": 2.0, "SampleSeq": k, "AdcFault": 0},
+            {
+                "PositionVoltage": 5.0,
+                "P1Voltage": 2.0,
+                "SampleSeq": k,
+                "AdcFault": 0,
+                "SetpointCounter": 0,
+            },
             k % 16,
         )
         for k in range(40)

@@ -20,6 +20,7 @@ from elhs_core.params import from_mapping
 from elhs_core.runner import run_closed_loop
 
 LSB_M = 0.5 / 65536  # one count of the 16-bit position ADC over 500 mm
+LSB_V = 20.0 / 65536  # one count of VALVE_SETPOINT's 16-bit setpoint over +-10 V
 
 
 def test_lockstep_over_can_tracks_as_the_core_does(
@@ -92,7 +93,43 @@ def test_realtime_run_over_can_records_a_complete_bag(
     assert len(status) >= 20  # 20 Hz for 2 s
     assert any(s.state == 1 for s in status)  # armed through the service
     assert status[-1].faults == [] or code == 4
-    assert (run_dir / "stats" / "emulator_truth.npz").exists()
+    # every sample carries the setpoint the emulated DAQ drove the valve with over its
+    # period (its SetpointAge), not the bridge's belief: late valve frames included
+    truth = np.load(run_dir / "stats" / "emulator_truth.npz")
+    x = np.array([m.position_m for m in msgs["/elhs/state"]])
+    u = np.array([m.valve_command_v for m in msgs["/elhs/state"]])
+    off = _offset(x, truth["position_m"])  # truth step j <-> the bag's sample j + off
+    j = np.arange(len(truth["position_m"]))
+    j = j[(j + off + 1 >= 0) & (j + off + 1 < len(u))]
+    driven = truth["valve_command_applied_v"][j]
+    recorded = u[j + off + 1]  # the sample at the end of step j's period
+    assert len(j) > 1000 and np.abs(driven).max() > 0.02  # the run moved the valve
+    wrong = np.abs(recorded - driven) > 2 * LSB_V
+    assert wrong.mean() <= 1e-3, (
+        f"{wrong.sum()} of {len(j)} samples wrong",
+        j[wrong],
+        recorded[wrong],
+        driven[wrong],
+        off,
+    )
+
+
+def _offset(x_bag: np.ndarray, x_truth: np.ndarray) -> int:
+    """The shift that lays the emulator's steps on the bag's samples (positions equal
+    within the ADC's quantisation): truth index j is bag index j + shift."""
+    best = (np.inf, 0)
+    n = min(len(x_bag), len(x_truth))
+    for shift in range(-n // 2, n // 2):
+        lo, hi = max(0, -shift), min(len(x_truth), len(x_bag) - shift)
+        if hi - lo < n // 2:
+            continue
+        err = float(np.sqrt(np.mean((x_bag[lo + shift : hi + shift] - x_truth[lo:hi]) ** 2)))
+        best = min(best, (err, shift))
+    assert best[0] < 2 * LSB_M, (
+        f"the bag's positions ({len(x_bag)}) match no shift of the emulator's ({len(x_truth)}):"
+        f" {best}"
+    )
+    return best[1]
 
 
 def test_lockstep_over_canopen_with_the_cia408_valve(

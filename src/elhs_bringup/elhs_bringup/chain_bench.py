@@ -70,6 +70,7 @@ def measure(samples: int, subscribed: bool) -> dict[str, Any]:
                 "P1Voltage": cal.p1.to_volts(5e6),
                 "SampleSeq": seq,
                 "AdcFault": 0,
+                "SetpointCounter": 0,
             },
         )
         b = codec.encode(
@@ -79,6 +80,7 @@ def measure(samples: int, subscribed: bool) -> dict[str, Any]:
                 "SupplyVoltage": cal.supply.to_volts(16e6),
                 "SampleSeq": seq,
                 "AdcFault": 0,
+                "OutputOff": 0,
             },
         )
         return [

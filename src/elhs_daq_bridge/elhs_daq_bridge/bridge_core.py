@@ -58,6 +58,7 @@ from __future__ import annotations
 
 import enum
 import math
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -80,6 +81,7 @@ from elhs_daq_bridge.frames import (
     SENSORS_A,
     SENSORS_B,
     SETPOINT,
+    SETPOINT_COUNTER_MOD,
     STATUS,
     Calibration,
     Codec,
@@ -100,6 +102,7 @@ class BridgeState(enum.IntEnum):
 DISARMED, ARMED, FAULT = BridgeState.DISARMED, BridgeState.ARMED, BridgeState.FAULT
 ARM_COMMAND_TIMEOUT_S = 1.0  # armed, and no command at all for this long: a fault
 _SEQ_MOD = 1 << 16
+_SENT_KEPT = 256  # valve frames remembered for the DAQ's SetpointCounter (256 ms at 1 kHz)
 WATCHDOG_TEST_MAX_V = 0.05  # the DAQ output watchdog test starts only from 0 V (+- this)
 _INVALID = FLAG_POSITION_INVALID | FLAG_P1_INVALID | FLAG_P2_INVALID | FLAG_SENSOR_FAULT
 
@@ -194,6 +197,9 @@ class BridgeCore:
                 "seq_jump_frames": 0,
                 "seq_resyncs": 0,
                 "lost_samples": 0,
+                # the DAQ drove a period with an older setpoint than the last one sent (a
+                # frame that came after its tick)
+                "late_setpoints": 0,
             }
         )
         self.plausibility = StateChecker(self.limits, self.period_s, self.supply_pa)
@@ -214,6 +220,11 @@ class BridgeCore:
         self._answered_daq: int | None = None  # daq seq of the last valve frame sent
         self._applied_v = SAFE_COMMAND_V
         self._applied_flags = 0
+        # the last valve frames sent: (alive counter mod 8, when, setpoint, flags); the
+        # newest one sent before a sample arrived with the counter its SetpointCounter
+        # names drove the valve over its period (a backlog of samples, processed after
+        # newer frames went out, must not take theirs)
+        self._sent_frames: deque[tuple[int, float, float, int]] = deque(maxlen=_SENT_KEPT)
         self._last_command_t = -math.inf
         self._held: tuple[float, int] | None = None  # the last command while not armed
         self._ever_armed = False
@@ -634,7 +645,31 @@ class BridgeCore:
         )
         self._rule_bits = (implausible & ~missing) | (flags & FLAG_SENSOR_FAULT)
         flags |= implausible
-        return Sample(seq, p.daq_seq, x, p1, p2, ps, flags | self._applied_flags, self._applied_v)
+        applied_v, applied_flags = self._driven(p)
+        return Sample(seq, p.daq_seq, x, p1, p2, ps, flags | applied_flags, applied_v)
+
+    def _driven(self, p: _Pending) -> tuple[float, int]:
+        """What the valve was driven with over the period that ended at this sample, as
+        the DAQ tells it: the valve at null when its output was off (``OutputOff``), else
+        the setpoint of the frame ``SetpointCounter`` names (a frame that came after the
+        DAQ's tick left the one before it applied). Without those signals (an older
+        DAQ, the CiA 408 backend), or a sample missing a frame: the last one sent."""
+        a, b = p.a, p.b
+        if a is None or b is None or "OutputOff" not in b or self.params.backend != "daq":
+            return self._applied_v, self._applied_flags
+        if b["OutputOff"]:
+            return SAFE_COMMAND_V, FLAG_SAFE_COMMAND_ACTIVE
+        counter = int(a["SetpointCounter"])
+        newest = True
+        for c, t, v, flags in reversed(self._sent_frames):
+            if t > p.t_first:
+                continue  # sent after this sample arrived: it cannot have driven it
+            if c == counter:
+                if not newest:
+                    self.counters["late_setpoints"] += 1
+                return v, flags
+            newest = False
+        return self._applied_v, self._applied_flags  # not one of the frames kept
 
     def sample_frames(self, sample: Sample, now: float) -> list[Frame]:
         """What goes out when a sample is published. Armed: nothing until the command
@@ -729,6 +764,8 @@ class BridgeCore:
         self._answered_daq = daq_seq
         self._applied_v = v
         self._applied_flags = flags & (FLAG_SAFE_COMMAND_ACTIVE | FLAG_SAFE_HOLD)
+        counter = self.codec.last_counter(SETPOINT) % SETPOINT_COUNTER_MOD
+        self._sent_frames.append((counter, now, v, self._applied_flags))
         self.counters["frames_sent"] += 1
         return [Frame(self.codec.frame_id(SETPOINT), data)]
 

@@ -79,6 +79,7 @@ from elhs_daq_bridge.frames import (
     SENSORS_A,
     SENSORS_B,
     SETPOINT,
+    SETPOINT_COUNTER_MOD,
     STATUS,
     Calibration,
     Codec,
@@ -135,6 +136,8 @@ class Emulator:
         self.rated_v = params.plant.rated_voltage_v
         self.supply_pa = params.model.supply_pressure_pa  # a constant supply, measured
         self.codec = codec or Codec()
+        # a DBC without them (an older DAQ): the bridge keeps what it sent as applied
+        self._reports_setpoint = self.codec.has_signal(SENSORS_A, "SetpointCounter")
         self.checker = FrameChecker(self.codec)
         self.cal = Calibration.from_params(bridge)
         self.lockstep = lockstep
@@ -148,7 +151,11 @@ class Emulator:
         self.tripped = False
         self.hydraulics = False  # the hydraulic-enable output (pump or blocking valve)
         self._last_setpoint_t = -math.inf
-        self._answer: dict[int, float] = {}  # daq seq -> setpoint answering it
+        self._answer: dict[int, tuple[float, int]] = {}  # daq seq -> its answer (V, counter)
+        self._output_counter = 0  # AliveCounter of the setpoint frame now at the output
+        # what drove the last period, reported with the next sample: the setpoint
+        # frame's counter (SetpointCounter) and whether the output was off (OutputOff)
+        self.driven_by: tuple[int, bool] = (0, True)
         self._lock = threading.Lock()
         self.k = 0
         self.log: list[tuple[int, float, float, float]] = []  # seq, u applied, x, t_wall
@@ -188,7 +195,7 @@ class Emulator:
         with self._lock:
             self.counters["setpoints"] += 1
             self._last_setpoint_t = time.monotonic()
-            self._answer[self.k % 65536] = spool_v  # lockstep: the SYNC answers sample k
+            self._answer[self.k % 65536] = (spool_v, 0)  # lockstep: the SYNC answers sample k
 
     # -- bus in -----------------------------------------------------------------------
     def on_message(self, msg: can.Message) -> None:
@@ -216,9 +223,10 @@ class Emulator:
                 # a DBC without the hydraulic-enable output: the hydraulics are always on
                 self.hydraulics = bool(sig.get("HydraulicEnable", 1.0))
                 self.output_v = v if self.enabled and self.hydraulics else SAFE_COMMAND_V
+                self._output_counter = int(sig["AliveCounter"]) % SETPOINT_COUNTER_MOD
                 self._last_setpoint_t = now
                 self.tripped = False
-                self._answer[int(sig["SampleSeq"])] = self.output_v
+                self._answer[int(sig["SampleSeq"])] = (self.output_v, self._output_counter)
 
     # -- bus out ----------------------------------------------------------------------
     def _send(self, name: str, signals: dict[str, float]) -> None:
@@ -261,25 +269,25 @@ class Emulator:
         p1_v = 0.0 if f.dead_sensor == "p1" else cal.p1.to_volts(p1)
         p2_v = 0.0 if f.dead_sensor == "p2" else cal.p2.to_volts(p2)
         if silent != "A":
-            self._send(
-                SENSORS_A,
-                {
-                    "PositionVoltage": cal.position.to_volts(y.position_m + f.position_offset_m),
-                    "P1Voltage": p1_v,
-                    "SampleSeq": seq,
-                    "AdcFault": 0,
-                },
-            )
+            a = {
+                "PositionVoltage": cal.position.to_volts(y.position_m + f.position_offset_m),
+                "P1Voltage": p1_v,
+                "SampleSeq": seq,
+                "AdcFault": 0,
+            }
+            if self._reports_setpoint:
+                a["SetpointCounter"] = self.driven_by[0]
+            self._send(SENSORS_A, a)
         if silent != "B":
-            self._send(
-                SENSORS_B,
-                {
-                    "P2Voltage": p2_v,
-                    "SupplyVoltage": cal.supply.to_volts(self.supply_pa),
-                    "SampleSeq": seq,
-                    "AdcFault": 0,
-                },
-            )
+            b = {
+                "P2Voltage": p2_v,
+                "SupplyVoltage": cal.supply.to_volts(self.supply_pa),
+                "SampleSeq": seq,
+                "AdcFault": 0,
+            }
+            if self._reports_setpoint:
+                b["OutputOff"] = int(self.driven_by[1])
+            self._send(SENSORS_B, b)
 
     def send_status(self) -> None:
         with self._lock:
@@ -300,6 +308,7 @@ class Emulator:
     def _output(self, now: float) -> float:
         """The DAQ output for the next period (its watchdog first)."""
         if self.cia is not None:  # the CiA 408 valve: its own deadlines, its own null
+            self.driven_by = (0, True)  # the DAQ's own output drives nothing
             v = float(self.cia.spool_command_v)
             self.enabled = bool(self.cia.active)
             return v
@@ -307,6 +316,7 @@ class Emulator:
             # the output is held for the coming period: it must not outlive the deadline
             self._check_watchdog(now, self.dt_s)
             v = self.output_v if self.enabled else SAFE_COMMAND_V
+            self.driven_by = (self._output_counter, not (self.enabled and self.hydraulics))
             return -v if self.faults.reversed_valve else v
 
     def output_deadline_s(self) -> float:
@@ -389,7 +399,9 @@ class Emulator:
                 time.sleep(0.0001)
                 continue
             enabled = self.enabled or self.cia is not None  # the valve's answer is its spool
-            self._step(answer if enabled else SAFE_COMMAND_V, now)
+            answer_v, counter = answer
+            self.driven_by = (counter, not self.enabled or self.cia is not None)
+            self._step(answer_v if enabled else SAFE_COMMAND_V, now)
             self.send_sample()
             last_sent = now
 

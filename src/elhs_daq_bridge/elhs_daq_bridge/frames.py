@@ -35,6 +35,7 @@ __all__ = [
     "SENSORS_A",
     "SENSORS_B",
     "SETPOINT",
+    "SETPOINT_COUNTER_MOD",
     "STATUS",
     "Calibration",
     "ChannelCalibration",
@@ -53,6 +54,9 @@ SETPOINT = "VALVE_SETPOINT"
 CONFIG = "DAQ_CONFIG"
 STATUS = "DAQ_STATUS"
 _COUNTER_MOD = 16
+_SEQ_MOD = 65536
+SETPOINT_COUNTER_MOD = 8
+"""DAQ_SENSORS_A's ``SetpointCounter``: the driving VALVE_SETPOINT's AliveCounter mod 8."""
 _ADC_MAX_V = 10.0 * 65535 / 65536  # the 16-bit ADC's last count
 
 
@@ -218,6 +222,10 @@ class Codec:
         counter = self._counters[name]
         self._counters[name] = (counter + 1) % _COUNTER_MOD
         return self._encode(msg, {**signals, "AliveCounter": counter})
+
+    def last_counter(self, name: str) -> int:
+        """The alive counter the last :meth:`encode` of frame ``name`` gave it."""
+        return (self._counters[name] - 1) % _COUNTER_MOD
 
     def encode_with_counter(self, name: str, signals: Mapping[str, float], counter: int) -> bytes:
         """As :meth:`encode` with a given counter (fault injection, tests)."""

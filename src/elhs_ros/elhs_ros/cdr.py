@@ -47,7 +47,7 @@ class UnsupportedFieldError(TypeError):
     """A message field this encoder does not lay out (nested, array, wide string)."""
 
 
-def _flatten(msg_type: type) -> list[tuple[tuple[str, ...], str]]:
+def _flatten(msg_type: Any) -> list[tuple[tuple[str, ...], str]]:
     """(attribute path, ROS type) of every leaf field, in declaration order."""
     out: list[tuple[tuple[str, ...], str]] = []
     for name, kind in msg_type.get_fields_and_field_types().items():
