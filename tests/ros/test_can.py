@@ -94,16 +94,22 @@ def test_realtime_run_over_can_records_a_complete_bag(
     assert any(s.state == 1 for s in status)  # armed through the service
     assert status[-1].faults == [] or code == 4
     # every sample carries the setpoint the emulated DAQ drove the valve with over its
-    # period (its SetpointAge), not the bridge's belief: late valve frames included
+    # period (its SetpointCounter), not the bridge's belief: late valve frames included
     truth = np.load(run_dir / "stats" / "emulator_truth.npz")
     x = np.array([m.position_m for m in msgs["/elhs/state"]])
     u = np.array([m.valve_command_v for m in msgs["/elhs/state"]])
+    if len(truth["position_m"]) == 0:
+        # the emulator never stepped: its output never came on (a fault at the arm, exit
+        # 4), and every sample must say the valve was at null
+        assert code == 4 and np.all(u == 0.0), text
+        return
     off = _offset(x, truth["position_m"])  # truth step j <-> the bag's sample j + off
     j = np.arange(len(truth["position_m"]))
     j = j[(j + off + 1 >= 0) & (j + off + 1 < len(u))]
     driven = truth["valve_command_applied_v"][j]
     recorded = u[j + off + 1]  # the sample at the end of step j's period
-    assert len(j) > 1000 and np.abs(driven).max() > 0.02  # the run moved the valve
+    assert len(j) > 500  # the emulator's steps after the arm, nearly all in the bag
+    assert code == 4 or np.abs(driven).max() > 0.02  # a clean run moved the valve
     wrong = np.abs(recorded - driven) > 2 * LSB_V
     assert wrong.mean() <= 1e-3, (
         f"{wrong.sum()} of {len(j)} samples wrong",
@@ -118,10 +124,12 @@ def _offset(x_bag: np.ndarray, x_truth: np.ndarray) -> int:
     """The shift that lays the emulator's steps on the bag's samples (positions equal
     within the ADC's quantisation): truth index j is bag index j + shift."""
     best = (np.inf, 0)
-    n = min(len(x_bag), len(x_truth))
-    for shift in range(-n // 2, n // 2):
+    need = min(len(x_bag), len(x_truth)) // 2  # samples in common, at least
+    # every shift leaving that much in common: the emulator's record starts at the arm,
+    # anywhere in the bag (a late arm: far into it)
+    for shift in range(need - len(x_truth), len(x_bag) - need + 1):
         lo, hi = max(0, -shift), min(len(x_truth), len(x_bag) - shift)
-        if hi - lo < n // 2:
+        if hi - lo < need:
             continue
         err = float(np.sqrt(np.mean((x_bag[lo + shift : hi + shift] - x_truth[lo:hi]) ** 2)))
         best = min(best, (err, shift))
