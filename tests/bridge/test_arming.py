@@ -9,7 +9,7 @@ import pytest
 from bridge_samples import make_core, sensor_frames
 
 from elhs_daq_bridge.arming import ArmRefusal, Refusal
-from elhs_daq_bridge.bridge_core import ARMED, BridgeCore
+from elhs_daq_bridge.bridge_core import ARMED, BridgeCore, BusState
 
 DT = 1e-3
 
@@ -86,7 +86,7 @@ def test_a_latched_estop_is_refused_until_released() -> None:
 def test_a_bus_off_is_refused() -> None:
     core = make_core()
     t = fed(core)
-    core.bus_error("bus_off")
+    core.bus_error(BusState.BUS_OFF)
     assert refused(core, t).reason is ArmRefusal.BUS
 
 

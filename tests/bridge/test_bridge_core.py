@@ -17,7 +17,7 @@ from bridge_samples import make_core, sensor_frames
 from elhs_core.flags import FLAG_P2_INVALID, FLAG_SUPPLY_INVALID
 from elhs_core.node_params import BridgeParams
 from elhs_core.params import from_mapping
-from elhs_daq_bridge.bridge_core import ARMED, DISARMED, FAULT, BridgeCore, Frame
+from elhs_daq_bridge.bridge_core import ARMED, DISARMED, FAULT, BridgeCore, BusState, Frame
 from elhs_daq_bridge.emulator import Emulator, Faults
 from elhs_daq_bridge.frames import SENSORS_A, SENSORS_B, SETPOINT
 
@@ -158,7 +158,7 @@ def test_over_pressure_and_bus_faults_latch() -> None:
     assert core.state == FAULT and "over-pressure" in core.faults[0]
     feed(core, sensor_frames(core, 2), 0.002)
     assert core.arm(0.002)[0]
-    core.bus_error("bus_off")
+    core.bus_error(BusState.BUS_OFF)
     assert core.state == FAULT and not core.arm(0.003)[0]
     core.reconnected()
     assert core.state == FAULT and core.counters["reconnects"] == 1

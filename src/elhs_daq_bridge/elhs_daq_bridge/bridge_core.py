@@ -88,7 +88,16 @@ from elhs_daq_bridge.frames import (
     FrameChecker,
 )
 
-__all__ = ["ARMED", "DISARMED", "FAULT", "BridgeCore", "BridgeState", "Frame", "Sample"]
+__all__ = [
+    "ARMED",
+    "DISARMED",
+    "FAULT",
+    "BridgeCore",
+    "BridgeState",
+    "BusState",
+    "Frame",
+    "Sample",
+]
 
 
 class BridgeState(enum.IntEnum):
@@ -100,6 +109,19 @@ class BridgeState(enum.IntEnum):
 
 
 DISARMED, ARMED, FAULT = BridgeState.DISARMED, BridgeState.ARMED, BridgeState.FAULT
+
+
+class BusState(enum.StrEnum):
+    """The CAN interface as the bridge sees it (``BridgeStatus.bus_state``)."""
+
+    ACTIVE = "active"
+    ERROR_PASSIVE = "error_passive"
+    BUS_OFF = "bus_off"
+    DISCONNECTED = "disconnected"  # the interface vanished (unplugged, link down)
+    CLOSED = "closed"  # closed on purpose (the lifecycle's cleanup)
+
+
+_BUS_UNUSABLE = (BusState.BUS_OFF, BusState.DISCONNECTED, BusState.CLOSED)
 ARM_COMMAND_TIMEOUT_S = 1.0  # armed, and no command at all for this long: a fault
 _SEQ_MOD = 1 << 16
 _SENT_KEPT = 256  # valve frames remembered for the DAQ's SetpointCounter (256 ms at 1 kHz)
@@ -234,7 +256,7 @@ class BridgeCore:
         self._last_received: Sample | None = None  # before accepting: for the arm check
         self.done = False  # bridge.stop_after_samples reached: disarmed, nothing published
         self._done_t = math.inf
-        self.bus_state = "active"
+        self.bus_state = BusState.ACTIVE
         self._last_signals: tuple[dict[str, float] | None, dict[str, float] | None] = (None, None)
         self.daq_status: dict[str, float] = {}  # the last DAQ_STATUS frame's signals
         self._wd_test: _WatchdogTest | None = None
@@ -356,7 +378,7 @@ class BridgeCore:
             ),
             PreArmCheck(
                 ArmRefusal.BUS,
-                self.bus_state not in ("bus_off", "disconnected", "closed"),
+                self.bus_state not in _BUS_UNUSABLE,
                 f"CAN bus {self.bus_state}",
             ),
         ]
@@ -878,26 +900,28 @@ class BridgeCore:
                 return self.fault(f"sensor watchdog: {name} silent for {(now - t) * 1e3:.1f} ms")
         return []
 
-    def bus_error(self, kind: str) -> list[Frame]:
-        """An error frame, error-passive, bus-off or a vanished interface."""
-        if kind == "error_frame":
-            self.counters["bus_error_frames"] += 1
-            return []
-        if self.bus_state != kind:
-            self._event(f"bus {kind}")
-        self.bus_state = kind
-        return self.fault(f"CAN bus {kind}")
+    def bus_error_frame(self) -> None:
+        """An error frame on the bus: counted (the bus state is the controller's)."""
+        self.counters["bus_error_frames"] += 1
+
+    def bus_error(self, state: BusState) -> list[Frame]:
+        """Error-passive, bus-off or a vanished interface: a fault."""
+        state = BusState(state)  # a bad name raises here, not in a status message
+        if self.bus_state != state:
+            self._event(f"bus {state.value}")
+        self.bus_state = state
+        return self.fault(f"CAN bus {state.value}")
 
     def bus_closed(self) -> None:
         """The interface closed on purpose (the lifecycle's cleanup): disarmed; the
         next open starts the frame checks and the sample sequence anew."""
         if self.state == ARMED:
             self.disarm("bus closed")
-        self.bus_state = "closed"
+        self.bus_state = BusState.CLOSED
 
     def reconnected(self) -> None:
         self.counters["reconnects"] += 1
-        self.bus_state = "active"
+        self.bus_state = BusState.ACTIVE
         self.checker.resync()
         self.sequence.reset()  # the DAQ may have restarted: its next sample starts anew
         self._refused_seq = None

@@ -58,7 +58,7 @@ from elhs_core.node_params import BridgeParams
 from elhs_core.plant import Measurement
 from elhs_core.valve_side import StopCategory
 from elhs_daq_bridge.arming import PRE_ARM_PREFIX, ArmRefusal, Refusal
-from elhs_daq_bridge.bridge_core import ARMED, BridgeCore, Frame, Sample
+from elhs_daq_bridge.bridge_core import ARMED, BridgeCore, BusState, Frame, Sample
 from elhs_daq_bridge.bus_link import BusLink
 from elhs_daq_bridge.cia408 import (
     Cia408Config,
@@ -289,7 +289,7 @@ class BridgeNode(LifecycleNodeMixin, ElhsNode):
         if self.bp.backend == "canopen":
             self._open_canopen()
         with self.lock:
-            if self.core.bus_state != "active":
+            if self.core.bus_state is not BusState.ACTIVE:
                 self.core.reconnected()
             self._send([self.core.config_frame()])
         self._next_config = time.monotonic() + 1.0
@@ -299,7 +299,7 @@ class BridgeNode(LifecycleNodeMixin, ElhsNode):
         """The interface failed (a send or the receive thread): fault, reopen later."""
         self.count("bus_losses")
         with self.lock:
-            self.core.bus_error("disconnected")
+            self.core.bus_error(BusState.DISCONNECTED)
         self.get_logger().error(
             f"CAN interface {self.bp.interface}:{self.bp.channel} lost ({cause}): valve "
             f"safe, reopened every {self.bp.reconnect_period_s:g} s, disarmed until armed"
@@ -362,7 +362,7 @@ class BridgeNode(LifecycleNodeMixin, ElhsNode):
         arrived = _arrival(msg, now)
         with self.lock:
             if msg.is_error_frame:
-                self._send(self.core.bus_error("error_frame"))
+                self.core.bus_error_frame()
                 return
             # the watchdogs on the wall clock first: a queue of old frames is not fresh
             self._send(self.core.tick(now))
@@ -553,7 +553,7 @@ class BridgeNode(LifecycleNodeMixin, ElhsNode):
             st.implausible_range = c.counters["implausible_range"]
             st.implausible_rate = c.counters["implausible_rate"]
             st.incomplete_samples = c.counters["incomplete_samples"]
-            st.bus_state = c.bus_state
+            st.bus_state = c.bus_state.value
             st.bus_error_frames = c.counters["bus_error_frames"]
             st.reconnects = c.counters["reconnects"]
             v = c.last_volts
@@ -587,7 +587,7 @@ class BridgeNode(LifecycleNodeMixin, ElhsNode):
             "lifecycle": self.lifecycle_label(),
             "last transition": self._status.last_transition,
             "bridge state": names[c.state],
-            "bus": c.bus_state,
+            "bus": c.bus_state.value,
             "done": c.done,
         }
         out.update({f"frames {k}": v for k, v in c.checker.counters.items()})
