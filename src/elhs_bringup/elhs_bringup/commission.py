@@ -49,10 +49,18 @@ from elhs_bringup.run import (
     workspace_root,
 )
 from elhs_core.errors import ParameterError
+from elhs_core.flags import (
+    FLAG_P1_INVALID,
+    FLAG_P2_INVALID,
+    FLAG_POSITION_INVALID,
+    FLAG_SAFE_COMMAND_ACTIVE,
+    FLAG_SUPPLY_INVALID,
+)
 from elhs_core.node_params import BridgeParams, node_section
 from elhs_core.params import SuiteParams
 from elhs_core.rig import Rig, load_rig, rig_params
 from elhs_daq_bridge.arming import Refusal
+from elhs_daq_bridge.bridge_core import FAULT
 from elhs_daq_bridge.commissioning import (
     Cause,
     Pulse,
@@ -72,9 +80,12 @@ __all__ = ["FIRST_MOTION", "main", "run"]
 
 NAMESPACE = "/elhs"
 NODE = "commission"
-ARMED, FAULT = 1, 2  # elhs_msgs/BridgeStatus.STATE_*
-FLAG_INVALID = {"position_m": 1, "p1_pa": 2, "p2_pa": 4, "supply_pa": 8}
-FLAG_SAFE_COMMAND_ACTIVE = 64
+FLAG_INVALID = {
+    "position_m": FLAG_POSITION_INVALID,
+    "p1_pa": FLAG_P1_INVALID,
+    "p2_pa": FLAG_P2_INVALID,
+    "supply_pa": FLAG_SUPPLY_INVALID,
+}
 REFUSED = (
     "rejected_unknown_id",
     "rejected_bad_length",

@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import enum
 import logging
 import math
 import struct
@@ -84,6 +85,7 @@ __all__ = [
     "Cia408Config",
     "Cia408Master",
     "Cia408Output",
+    "DeviceState",
     "Feedback",
     "attach_network",
     "counts_to_volts",
@@ -110,9 +112,28 @@ EMCY_HEARTBEAT = 0x8130  # life guard / heartbeat error
 EMCY_RPDO_TIMEOUT = 0x8250  # RPDO timeout
 EMCY_PDO_LENGTH = 0x8210  # PDO not processed due to length error
 
-# device states
-NOT_READY, SWITCH_ON_DISABLED, READY, SWITCHED_ON, ACTIVE, FAULT = range(6)
-STATE_NAMES = {
+
+class DeviceState(enum.IntEnum):
+    """A CiA 402/408 device state, as a status word shows it."""
+
+    UNKNOWN = -1  # a status word that matches none of them
+    NOT_READY = 0
+    SWITCH_ON_DISABLED = 1
+    READY = 2
+    SWITCHED_ON = 3
+    ACTIVE = 4
+    FAULT = 5
+
+
+NOT_READY, SWITCH_ON_DISABLED, READY, SWITCHED_ON, ACTIVE, FAULT = (
+    DeviceState.NOT_READY,
+    DeviceState.SWITCH_ON_DISABLED,
+    DeviceState.READY,
+    DeviceState.SWITCHED_ON,
+    DeviceState.ACTIVE,
+    DeviceState.FAULT,
+)
+STATE_NAMES: dict[int, str] = {
     NOT_READY: "not ready to switch on",
     SWITCH_ON_DISABLED: "switch on disabled",
     READY: "ready to switch on",
@@ -120,7 +141,7 @@ STATE_NAMES = {
     ACTIVE: "operation enabled (active)",
     FAULT: "fault",
 }
-STATUS_BITS = {
+STATUS_BITS: dict[int, int] = {
     NOT_READY: 0x0000,
     SWITCH_ON_DISABLED: 0x0040,
     READY: 0x0021,
@@ -139,8 +160,8 @@ CW_ENABLE_OPERATION = 0x000F
 CW_FAULT_RESET = 0x0080
 
 
-def state_of_status(status: int) -> int:
-    """The device state a status word shows (-1: none of them)."""
+def state_of_status(status: int) -> DeviceState:
+    """The device state a status word shows (:attr:`DeviceState.UNKNOWN`: none of them)."""
     if status & 0x4F == 0x40:
         return SWITCH_ON_DISABLED
     if status & 0x4F in (0x08, 0x0F):
@@ -150,7 +171,7 @@ def state_of_status(status: int) -> int:
     for state in (READY, SWITCHED_ON, ACTIVE):
         if status & 0x6F == STATUS_BITS[state]:
             return state
-    return -1
+    return DeviceState.UNKNOWN
 
 
 def volts_to_counts(v: float, rated_voltage_v: float) -> int:

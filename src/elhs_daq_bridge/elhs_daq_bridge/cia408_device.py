@@ -84,7 +84,7 @@ class ValveDevice:
         self.node = canopen.LocalNode(node_id, make_object_dictionary(node_id))
         network.add_node(self.node)
         self.lock = threading.RLock()
-        self.state = NOT_READY
+        self.state: int = NOT_READY
         self.fault_cause = ""
         self.controlword = 0
         self.setpoint = 0  # counts, as received
