@@ -49,21 +49,27 @@ def _streams() -> list[tuple[str, type]]:
 
 
 STREAMS = _streams()
+PERIOD_S = 0.0008  # the sleep between samples: about 1 kHz with the publishes
 
 
-def measure(node: Any, blocks: int, samples: int, period_s: float) -> dict[str, float]:
-    """Median CPU per sample (us) of the four publishes, object and CDR alternating."""
+def publishers(node: Any) -> list[tuple[Any, Any, Any]]:
+    """(publisher, a filled message, its CDR encoder) of each stream."""
     from elhs_ros import topics
     from elhs_ros.cdr import encoder_for
 
-    pubs = []
+    out = []
     for name, kind in STREAMS:
         msg = kind()
         for field in ("controller", "trajectory"):
             if hasattr(msg, field):
                 setattr(msg, field, "gismc_ppc" if field == "controller" else "sine")
         pub = node.create_publisher(kind, "/publish_bench/" + name, topics.stream_publisher_qos())
-        pubs.append((pub, msg, encoder_for(kind).encode))
+        out.append((pub, msg, encoder_for(kind).encode))
+    return out
+
+
+def measure(pubs: list[tuple[Any, Any, Any]], blocks: int, samples: int) -> dict[str, float]:
+    """Median CPU per sample (us) of the four publishes, object and CDR alternating."""
     per: dict[str, list[float]] = {"object": [], "cdr": []}
     for _ in range(blocks):
         for form in per:
@@ -73,10 +79,8 @@ def measure(node: Any, blocks: int, samples: int, period_s: float) -> dict[str, 
                 for pub, msg, encode in pubs:
                     pub.publish(msg if form == "object" else encode(msg))
                 cpu += time.thread_time() - c0
-                time.sleep(period_s)
+                time.sleep(PERIOD_S)
             per[form].append(cpu / samples * 1e6)
-    for pub, _, _ in pubs:
-        node.destroy_publisher(pub)
     return {form: round(statistics.median(v), 1) for form, v in per.items()}
 
 
@@ -91,14 +95,15 @@ def main(argv: list[str] | None = None) -> int:
     out: dict[str, Any] = {}
     sub = None
     try:
-        node = rclpy.create_node("publish_bench")
+        pubs = publishers(rclpy.create_node("publish_bench"))
         for key in ("", "_subscribed"):
             if key:
                 sub = subprocess.Popen(
                     [sys.executable, "-c", SUBSCRIBER, "600"], stdout=subprocess.PIPE, text=True
                 )
                 assert sub.stdout is not None and sub.stdout.readline().strip() == "ready"
-            r = measure_matched(node, args, wait_subscriber=bool(key))
+                _wait_matched(pubs)
+            r = measure(pubs, args.blocks, args.samples)
             out[f"publish_us_per_sample_object{key}"] = r["object"]
             out[f"publish_us_per_sample_cdr{key}"] = r["cdr"]
         print(json.dumps(out), flush=True)
@@ -110,19 +115,13 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def measure_matched(node: Any, args: argparse.Namespace, wait_subscriber: bool) -> dict[str, float]:
-    """:func:`measure`, after the subscriber (if any) matched every topic."""
-    if wait_subscriber:
-        end = time.monotonic() + 30.0
-        names = {"/publish_bench/" + n for n, _ in STREAMS}
-        while time.monotonic() < end:
-            if all(node.count_subscribers(n) >= 1 for n in names):
-                break
-            time.sleep(0.05)
-        else:
-            raise RuntimeError("the subscriber did not match within 30 s")
-        time.sleep(1.0)
-    return measure(node, args.blocks, args.samples, 0.0008)
+def _wait_matched(pubs: list[tuple[Any, Any, Any]], timeout_s: float = 30.0) -> None:
+    end = time.monotonic() + timeout_s
+    while not all(pub.get_subscription_count() >= 1 for pub, _, _ in pubs):
+        if time.monotonic() > end:
+            raise RuntimeError(f"the subscriber did not match within {timeout_s:g} s")
+        time.sleep(0.05)
+    time.sleep(1.0)  # discovery's own traffic settles
 
 
 if __name__ == "__main__":

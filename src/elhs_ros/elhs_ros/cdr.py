@@ -24,7 +24,13 @@ from collections.abc import Callable
 from operator import attrgetter
 from typing import Any
 
-__all__ = ["ENCAPSULATION", "Encoder", "UnsupportedFieldError", "encoder_for"]
+__all__ = [
+    "ENCAPSULATION",
+    "Encoder",
+    "UnsupportedFieldError",
+    "encode_function",
+    "encoder_for",
+]
 
 ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR_LE, options 0
 
@@ -133,12 +139,24 @@ class Encoder:
         return self._layout(lengths)[1]
 
 
-_ENCODERS: dict[type, Encoder] = {}
+_ENCODERS: dict[type, Encoder | None] = {}  # None: the type cannot be laid out
 
 
 def encoder_for(msg_type: type) -> Encoder:
     """The (cached) encoder of ``msg_type``; :class:`UnsupportedFieldError` if it has none."""
     enc = _ENCODERS.get(msg_type)
-    if enc is None:
+    if enc is None:  # not built yet, or refused before: building it raises again
         enc = _ENCODERS[msg_type] = Encoder(msg_type)
     return enc
+
+
+def encode_function(msg_type: type) -> Callable[[Any], bytes] | None:
+    """``encode`` of ``msg_type``'s encoder, or None for a type it cannot lay out (both
+    remembered: a publisher asks at every message)."""
+    if msg_type not in _ENCODERS:
+        try:
+            _ENCODERS[msg_type] = Encoder(msg_type)
+        except UnsupportedFieldError:
+            _ENCODERS[msg_type] = None
+    enc = _ENCODERS[msg_type]
+    return None if enc is None else enc.encode

@@ -53,7 +53,7 @@ from elhs_core.realtime import (
     tight_timer_slack,
 )
 from elhs_ros import topics
-from elhs_ros.cdr import UnsupportedFieldError, encoder_for
+from elhs_ros.cdr import encode_function
 from elhs_ros.parameters import SuiteParameters
 from elhs_ros.sources import SourceGuard
 
@@ -82,9 +82,6 @@ def _make_executor() -> Any:
         return SingleThreadedExecutor()
 
 
-_UNKNOWN_TYPE = object()  # ElhsNode.send: no encoder looked up yet
-
-
 class ElhsNode(Node):
     """A node of the suite. Subclasses set ``self.level``/``self.health`` as they run."""
 
@@ -104,7 +101,6 @@ class ElhsNode(Node):
         self.mode: str = self.common.mode
         self.sent: dict[str, int] = {}
         self._topic_of: dict[int, str] = {}  # id of a stream publisher -> its topic
-        self._encode_of: dict[type, Any] = {}  # message type -> its CDR encoder, or None
         self.counters: dict[str, int] = {}
         self.required: list[Any] = []
         self.source_guards: list[SourceGuard] = []
@@ -212,13 +208,7 @@ class ElhsNode(Node):
     def send(self, pub: Any, msg: Any) -> None:
         """Publish a stream message: as CDR bytes packed by :mod:`elhs_ros.cdr` where its
         type has an encoder (the suite's stream messages), else as the object."""
-        kind = type(msg)
-        encode = self._encode_of.get(kind, _UNKNOWN_TYPE)
-        if encode is _UNKNOWN_TYPE:
-            try:
-                encode = self._encode_of[kind] = encoder_for(kind).encode
-            except UnsupportedFieldError:
-                encode = self._encode_of[kind] = None
+        encode = encode_function(type(msg))
         pub.publish(msg if encode is None else encode(msg))
         # the name once per publisher (Publisher.topic_name asks rcl every time)
         name = self._topic_of.get(id(pub))
